@@ -1,9 +1,18 @@
 //! One audio channel of one driver: the full model and, beside it, the same driver with every
-//! effect off (the linear model), needed for the isolated-distortion output and for level
+//! effect off (the linear model), needed only for the isolated-distortion output and for level
 //! matching. Both are built (allocating) off the audio thread; `process` never allocates.
+//!
+//! CPU: each processor computes only the signal the output uses (`Processor::set_outputs`),
+//! and the linear model runs only while `dist_only` or `level_match` needs it. Switching
+//! either on resets the linear model to rest and fades its contribution in over
+//! [`LINEAR_FADE_MS`]; after [`LINEAR_SETTLE_MS`] the distortion output is full − linear as if
+//! the linear model had always run (its start-from-rest transient has decayed). With both
+//! off and no fade running, the output is exactly the full model's selected signal.
+//! Every mode change (signal, dist_only, level_match) is a crossfade, never a jump.
 
+use crate::ramp::Ramp;
 use std::sync::Arc;
-use voicecoil::engine::{EngineError, Frame, Meters, Processor, ProcessorConfig};
+use voicecoil::engine::{EngineError, Frame, Meters, Output, Processor, ProcessorConfig};
 use voicecoil::model::{Effect, Speaker, Strengths};
 
 use crate::params::{
@@ -36,6 +45,36 @@ pub struct OutputMode {
 pub const LEVEL_MATCH_TIME_S: f64 = 0.3;
 /// Level matching never changes the level by more than this factor (±24 dB).
 pub const LEVEL_MATCH_MAX_GAIN: f64 = 16.0;
+/// Crossfade time of an output-signal change (ms).
+pub const SIGNAL_FADE_MS: f64 = 20.0;
+/// Fade time of the linear model's contribution (distortion-only, level matching), in and
+/// out (ms). Fading in, the linear model starts from rest at the fade's start.
+pub const LINEAR_FADE_MS: f64 = 50.0;
+/// Input fade-in of a model started from rest (ms): the linear model here, and a newly
+/// swapped-in engine set (`swap.rs`), get their input raised over this time (raised cosine),
+/// so that the start from rest is no voltage step (which would click).
+pub const START_RAMP_MS: f64 = 5.0;
+/// After switching `dist_only` on, the output equals full − linear (the linear model run from
+/// the beginning) to 1e-3 of the full model's peak from this time on (ms). Measured through
+/// the host on Driver B, 45 Hz, 8 V (`tests/clap_switch.rs`): 1.5e-3 after 50 ms, 4e-5 after
+/// 100 ms, 1e-7 after 200 ms: the linear model's start-from-rest transient decays with its
+/// slowest pole (a lower-resonance driver or a vented box settles more slowly).
+pub const LINEAR_SETTLE_MS: f64 = 100.0;
+
+/// The engine output a signal needs.
+pub fn engine_output(signal: OutputSignal) -> Output {
+    match signal {
+        OutputSignal::Pressure => Output::Pressure,
+        OutputSignal::Displacement => Output::Displacement,
+        OutputSignal::Current => Output::Current,
+    }
+}
+
+const SIGNALS: [OutputSignal; 3] = [
+    OutputSignal::Pressure,
+    OutputSignal::Displacement,
+    OutputSignal::Current,
+];
 
 /// The scalar output of a frame for `signal`, in digital units.
 pub fn select(signal: OutputSignal, f: &Frame) -> f64 {
@@ -46,10 +85,12 @@ pub fn select(signal: OutputSignal, f: &Frame) -> f64 {
     }
 }
 
-/// The model pair for one channel.
+/// The model pair for one channel, with its output stage.
 pub struct ChannelEngine {
     main: Processor,
     linear: Processor,
+    /// Whether the linear model is being run (else it is idle and out of date).
+    linear_running: bool,
     meters: Arc<Meters>,
     applied: Controls,
     main_frames: Vec<Frame>,
@@ -57,14 +98,36 @@ pub struct ChannelEngine {
     ms_main: f64,
     ms_linear: f64,
     level_alpha: f64,
+    /// The selected signal (target of `signal_w`).
+    signal: OutputSignal,
+    /// Weights of pressure, displacement, current in the output.
+    signal_w: [Ramp; 3],
+    /// Weight of the linear model subtracted (distortion-only).
+    dist_w: Ramp,
+    /// Weight of level matching.
+    match_w: Ramp,
+    /// Which engine outputs the processors compute now.
+    outputs: [bool; 3],
+    /// Input fade-in of the linear model after its start from rest (raised cosine of this).
+    linear_in_w: Ramp,
+    /// The linear model's (faded-in) input.
+    linear_in: Vec<f32>,
+}
+
+/// Raised-cosine shape of a 0..1 ramp value.
+#[inline]
+pub fn raised_cosine(t: f64) -> f64 {
+    0.5 - 0.5 * (std::f64::consts::PI * t.clamp(0.0, 1.0)).cos()
 }
 
 impl ChannelEngine {
-    /// Builds both processors with `controls` applied and snapped. Allocates.
+    /// Builds both processors with `controls` applied and snapped, output stage at `mode`.
+    /// Allocates.
     pub fn new(
         speaker: &Speaker,
         config: &ProcessorConfig,
         controls: Controls,
+        mode: OutputMode,
         max_block: usize,
     ) -> Result<ChannelEngine, EngineError> {
         let mut main = Processor::new(speaker, config)?;
@@ -78,17 +141,29 @@ impl ChannelEngine {
         main.snap_controls();
         linear.snap_controls();
         let block = max_block.clamp(1, 8192);
-        Ok(ChannelEngine {
+        let fs = config.sample_rate_hz;
+        let samples = |ms: f64| (ms * 1e-3 * fs).round() as u32;
+        let mut ch = ChannelEngine {
             meters: main.meters(),
             main,
             linear,
+            linear_running: false,
             applied: controls,
             main_frames: vec![Frame::default(); block],
             linear_frames: vec![Frame::default(); block],
             ms_main: 0.0,
             ms_linear: 0.0,
-            level_alpha: 1.0 - (-1.0 / (LEVEL_MATCH_TIME_S * config.sample_rate_hz)).exp(),
-        })
+            level_alpha: 1.0 - (-1.0 / (LEVEL_MATCH_TIME_S * fs)).exp(),
+            signal: mode.signal,
+            signal_w: [Ramp::new(0.0, samples(SIGNAL_FADE_MS)); 3],
+            dist_w: Ramp::new(0.0, samples(LINEAR_FADE_MS)),
+            match_w: Ramp::new(0.0, samples(LINEAR_FADE_MS)),
+            outputs: [false; 3],
+            linear_in_w: Ramp::new(1.0, samples(START_RAMP_MS)),
+            linear_in: vec![0.0; block],
+        };
+        ch.snap_mode(mode);
+        Ok(ch)
     }
 
     /// Host samples of latency (same for both processors).
@@ -99,6 +174,11 @@ impl ChannelEngine {
     /// The full model's meters.
     pub fn meters(&self) -> &Meters {
         &self.meters
+    }
+
+    /// Whether the linear model is running (dist_only or level_match on, or fading).
+    pub fn linear_running(&self) -> bool {
+        self.linear_running
     }
 
     /// Passes changed controls to the processors (which ramp them). Never allocates.
@@ -128,26 +208,131 @@ impl ChannelEngine {
         self.ms_linear = 0.0;
     }
 
+    /// Jumps the output stage to `mode` (no fades); a needed linear model then runs in step
+    /// with the full one from their common state (call after [`ChannelEngine::reset`] for an
+    /// exact distortion output from the first sample). Never allocates.
+    pub fn snap_mode(&mut self, mode: OutputMode) {
+        self.signal = mode.signal;
+        for (w, s) in self.signal_w.iter_mut().zip(SIGNALS) {
+            w.snap(if s == mode.signal { 1.0 } else { 0.0 });
+        }
+        let (d, l) = Self::linear_targets(mode);
+        self.dist_w.snap(d);
+        self.match_w.snap(l);
+        self.linear_running = d > 0.0 || l > 0.0;
+        self.linear_in_w.snap(1.0);
+        self.ms_linear = self.ms_main;
+        self.update_outputs();
+    }
+
+    fn linear_targets(mode: OutputMode) -> (f64, f64) {
+        let d = if mode.distortion_only { 1.0 } else { 0.0 };
+        let l = if mode.level_match && !mode.distortion_only {
+            1.0
+        } else {
+            0.0
+        };
+        (d, l)
+    }
+
+    /// Retargets the output stage; starts (reset to rest) or stops the linear model.
+    fn update_mode(&mut self, mode: OutputMode) {
+        if mode.signal != self.signal {
+            self.signal = mode.signal;
+            for (w, s) in self.signal_w.iter_mut().zip(SIGNALS) {
+                w.set_target(if s == mode.signal { 1.0 } else { 0.0 });
+            }
+        }
+        let (d, l) = Self::linear_targets(mode);
+        self.dist_w.set_target(d);
+        self.match_w.set_target(l);
+        let needed = d > 0.0 || l > 0.0 || !self.dist_w.is_zero() || !self.match_w.is_zero();
+        if needed && !self.linear_running {
+            // Warm start: from rest, while its weight fades in from 0.
+            self.linear.reset();
+            self.ms_linear = self.ms_main;
+            self.linear_running = true;
+            self.linear_in_w.snap(0.0);
+            self.linear_in_w.set_target(1.0);
+        } else if !needed {
+            self.linear_running = false;
+        }
+        self.update_outputs();
+    }
+
+    /// Computes exactly the signals that carry weight (or are fading in).
+    fn update_outputs(&mut self) {
+        let mut want = [false; 3];
+        for (k, w) in self.signal_w.iter().enumerate() {
+            want[k] = w.value() != 0.0 || w.target() != 0.0;
+        }
+        if want != self.outputs {
+            self.outputs = want;
+            let mut list = [Output::Pressure; 3];
+            let mut n = 0;
+            for (k, s) in SIGNALS.iter().enumerate() {
+                if want[k] {
+                    list[n] = engine_output(*s);
+                    n += 1;
+                }
+            }
+            self.main.set_outputs(&list[..n]);
+            self.linear.set_outputs(&list[..n]);
+        }
+    }
+
+    /// The weighted signal mix of a frame (exactly the selected signal when no fade runs).
+    #[inline]
+    fn mix(signal: OutputSignal, w: &[f64; 3], fading: bool, f: &Frame) -> f64 {
+        if fading {
+            w[0] * select(SIGNALS[0], f)
+                + w[1] * select(SIGNALS[1], f)
+                + w[2] * select(SIGNALS[2], f)
+        } else {
+            select(signal, f)
+        }
+    }
+
     /// Processes `io` in place: digital input in, output signal out, times `gain[n]`.
     /// `gain.len() >= io.len()`. Never allocates.
     pub fn process(&mut self, io: &mut [f32], gain: &[f32], mode: OutputMode) {
+        self.update_mode(mode);
         let cap = self.main_frames.len();
         let mut start = 0;
         while start < io.len() {
             let n = cap.min(io.len() - start);
             let chunk = &mut io[start..start + n];
             self.main.process(chunk, &mut self.main_frames[..n]);
-            self.linear.process(chunk, &mut self.linear_frames[..n]);
+            if self.linear_running {
+                if self.linear_in_w.is_moving() {
+                    let lin_in = &mut self.linear_in[..n];
+                    for (y, x) in lin_in.iter_mut().zip(chunk.iter()) {
+                        *y = (f64::from(*x) * raised_cosine(self.linear_in_w.next_value())) as f32;
+                    }
+                    self.linear.process(lin_in, &mut self.linear_frames[..n]);
+                } else {
+                    self.linear.process(chunk, &mut self.linear_frames[..n]);
+                }
+            }
             for k in 0..n {
-                let y_main = select(mode.signal, &self.main_frames[k]);
-                let y_lin = select(mode.signal, &self.linear_frames[k]);
-                let y = if mode.distortion_only {
-                    y_main - y_lin
-                } else if mode.level_match {
-                    self.ms_main += self.level_alpha * (y_main * y_main - self.ms_main);
+                let fading = self.signal_w.iter().any(|w| w.is_moving());
+                let mut w = [0.0; 3];
+                if fading {
+                    for (wk, r) in w.iter_mut().zip(self.signal_w.iter_mut()) {
+                        *wk = r.next_value();
+                    }
+                }
+                let y_main = Self::mix(self.signal, &w, fading, &self.main_frames[k]);
+                self.ms_main += self.level_alpha * (y_main * y_main - self.ms_main);
+                let y = if self.linear_running {
+                    let y_lin = Self::mix(self.signal, &w, fading, &self.linear_frames[k]);
                     self.ms_linear += self.level_alpha * (y_lin * y_lin - self.ms_linear);
-                    let g = ((self.ms_linear + 1e-20) / (self.ms_main + 1e-20)).sqrt();
-                    y_main * g.clamp(1.0 / LEVEL_MATCH_MAX_GAIN, LEVEL_MATCH_MAX_GAIN)
+                    let d = self.dist_w.next_value();
+                    let l = self.match_w.next_value();
+                    let g = ((self.ms_linear + 1e-20) / (self.ms_main + 1e-20))
+                        .sqrt()
+                        .clamp(1.0 / LEVEL_MATCH_MAX_GAIN, LEVEL_MATCH_MAX_GAIN);
+                    (y_main - d * y_lin) * (1.0 + l * (g - 1.0))
                 } else {
                     y_main
                 };
@@ -156,5 +341,10 @@ impl ChannelEngine {
             }
             start += n;
         }
+        // Fades that ended: stop the linear model, drop outputs no longer heard.
+        if self.dist_w.is_zero() && self.match_w.is_zero() && self.linear_running {
+            self.linear_running = false;
+        }
+        self.update_outputs();
     }
 }

@@ -103,6 +103,9 @@ impl nice_plug_egui::NiceEguiApp for VoicecoilEditor {
             ui.label("Driver");
             ui.add(ParamSlider::for_param(&p.preset, &setter));
             ui.end_row();
+            ui.label("Enclosure");
+            ui.add(ParamSlider::for_param(&p.enclosure, &setter));
+            ui.end_row();
             ui.label("Drive");
             ui.add(ParamSlider::for_param(&p.drive_v, &setter));
             ui.end_row();

@@ -2,24 +2,27 @@
 //! effect switchable while the music plays, and meters of what the coil does.
 //!
 //! Parameters and their frozen ids: see [`params`]. Real-time contract of `process`: no
-//! allocation, no lock, finite output whatever the automation. Every `Processor` (they
-//! allocate) is built in `initialize`/`activate`: one per channel, per bundled preset, per
-//! model (full and linear), so switching the preset in `process` only resets the new bank.
+//! allocation, no lock, finite output whatever the automation. The `Processor`s (they
+//! allocate) are built in `activate` for the current driver, enclosure and quality, and on
+//! nice-plug's background thread when one of those changes while playing; [`swap`] hands them
+//! to the audio thread and crossfades.
 
 pub mod channel;
 pub mod editor;
 pub mod meters;
 pub mod params;
 pub mod presets;
+pub mod ramp;
+pub mod swap;
 
 pub use nice_plug;
 
-use channel::{ChannelEngine, Controls, OutputMode};
+use channel::{Controls, OutputMode};
 use meters::UiMeters;
 use nice_plug::prelude::*;
 use params::{Quality, VoicecoilParams};
-use presets::PresetChoice;
 use std::sync::Arc;
+use swap::{build_engine_set, EngineKey, EngineSlot, Mailbox};
 use voicecoil::engine::ProcessorConfig;
 use voicecoil::model::{Effect, Strengths};
 
@@ -49,72 +52,65 @@ pub fn controls_from(params: &VoicecoilParams) -> Controls {
     }
 }
 
-/// What the processors were built for.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct BankKey {
-    sample_rate_hz: f32,
-    quality: Quality,
-    channels: usize,
-    max_block: usize,
+/// The output mode the parameters currently ask for.
+pub fn mode_from(params: &VoicecoilParams) -> OutputMode {
+    OutputMode {
+        signal: params.signal.value(),
+        distortion_only: params.dist_only.value(),
+        level_match: params.level_match.value(),
+    }
+}
+
+/// Work for nice-plug's background thread.
+pub enum Task {
+    /// Build the engine set for this key and generation and deliver it to the audio thread.
+    Build {
+        key: EngineKey,
+        generation: u64,
+        controls: Controls,
+        mode: OutputMode,
+    },
+    /// Drop the sets the audio thread handed back.
+    Collect,
 }
 
 /// The plugin instance.
 pub struct Voicecoil {
     params: Arc<VoicecoilParams>,
     meters: Arc<UiMeters>,
-    /// `bank[preset][channel]`.
-    bank: Vec<Vec<ChannelEngine>>,
-    bank_key: Option<BankKey>,
-    xmax_mm: [f32; 3],
-    active_preset: usize,
+    mailbox: Arc<Mailbox>,
+    slot: EngineSlot,
+    /// Sample rate, channels and block size of the activation.
+    activation: Option<(f32, usize, usize)>,
     gain_buf: Vec<f32>,
-    restart_requested: bool,
 }
 
 impl Default for Voicecoil {
     fn default() -> Self {
+        let mailbox = Arc::new(Mailbox::default());
         Voicecoil {
             params: Arc::new(VoicecoilParams::default()),
             meters: Arc::new(UiMeters::default()),
-            bank: Vec::new(),
-            bank_key: None,
-            xmax_mm: [f32::NAN; 3],
-            active_preset: 0,
+            slot: EngineSlot::new(mailbox.clone()),
+            mailbox,
+            activation: None,
             gain_buf: Vec::new(),
-            restart_requested: false,
         }
     }
 }
 
 impl Voicecoil {
-    /// Builds every processor for `key`. Allocates: main thread only.
-    fn build_bank(&mut self, key: BankKey) -> Result<(), String> {
-        let cfg = processor_config(f64::from(key.sample_rate_hz), key.quality);
-        let controls = controls_from(&self.params);
-        let mut bank = Vec::with_capacity(PresetChoice::ALL.len());
-        for (k, preset) in PresetChoice::ALL.into_iter().enumerate() {
-            let speaker = preset.speaker()?;
-            self.xmax_mm[k] = speaker.xmax_m.map_or(f32::NAN, |x| (x * 1e3) as f32);
-            let mut chans = Vec::with_capacity(key.channels);
-            for _ in 0..key.channels {
-                chans.push(
-                    ChannelEngine::new(&speaker, &cfg, controls, key.max_block)
-                        .map_err(|e| format!("{}: {e}", preset.source().1))?,
-                );
-            }
-            bank.push(chans);
-        }
-        self.bank = bank;
-        self.gain_buf = vec![1.0; key.max_block.max(1)];
-        self.bank_key = Some(key);
-        Ok(())
-    }
-
-    fn latency(&self) -> u32 {
-        self.bank
-            .get(self.active_preset)
-            .and_then(|c| c.first())
-            .map_or(0, |c| c.latency_samples() as u32)
+    /// The key the parameters ask for, in the present activation.
+    fn wanted_key(&self) -> Option<EngineKey> {
+        let (sample_rate_hz, channels, max_block) = self.activation?;
+        Some(EngineKey {
+            preset: self.params.preset.value(),
+            enclosure: self.params.enclosure.value(),
+            quality: self.params.quality.value(),
+            sample_rate_hz,
+            channels,
+            max_block,
+        })
     }
 }
 
@@ -139,7 +135,7 @@ impl Plugin for Voicecoil {
     const SAMPLE_ACCURATE_AUTOMATION: bool = true;
     type Editor = nice_plug_egui::EguiEditor<editor::VoicecoilEditor>;
     type SysExMessage = ();
-    type BackgroundTask = ();
+    type BackgroundTask = Task;
 
     fn params(&self) -> Arc<dyn Params> {
         self.params.clone()
@@ -149,36 +145,70 @@ impl Plugin for Voicecoil {
         editor::create(self.params.clone(), self.meters.clone())
     }
 
+    fn task_executor(&mut self) -> TaskExecutor<Self> {
+        let mailbox = self.mailbox.clone();
+        Box::new(move |task| match task {
+            Task::Build {
+                key,
+                generation,
+                controls,
+                mode,
+            } => match build_engine_set(key, generation, controls, mode) {
+                Ok(set) => mailbox.deliver(Box::new(set)),
+                Err(e) => nice_error!("voicecoil: cannot build the engine: {e}"),
+            },
+            Task::Collect => mailbox.collect(),
+        })
+    }
+
     fn activate(
         &mut self,
         layout: &AudioIOLayout,
         buffer_config: &BufferConfig,
         context: &mut impl ActivateContext<Self>,
     ) -> bool {
-        let key = BankKey {
-            sample_rate_hz: buffer_config.sample_rate,
-            quality: self.params.quality.value(),
-            channels: layout.main_output_channels.map_or(0, |c| c.get() as usize),
-            max_block: buffer_config.max_buffer_size as usize,
+        self.activation = Some((
+            buffer_config.sample_rate,
+            layout.main_output_channels.map_or(0, |c| c.get() as usize),
+            buffer_config.max_buffer_size as usize,
+        ));
+        let Some(key) = self.wanted_key() else {
+            return false;
         };
-        if self.bank_key != Some(key) {
-            if let Err(e) = self.build_bank(key) {
-                nice_error!("voicecoil: cannot build the engine: {e}");
-                self.bank_key = None;
-                return false;
-            }
+        let keep = self
+            .slot
+            .current()
+            .is_some_and(|c| c.key == key && !self.slot.is_fading());
+        if !keep {
+            let generation = self.slot.next_generation();
+            let set = match build_engine_set(
+                key,
+                generation,
+                controls_from(&self.params),
+                mode_from(&self.params),
+            ) {
+                Ok(set) => set,
+                Err(e) => {
+                    nice_error!("voicecoil: cannot build the engine: {e}");
+                    self.activation = None;
+                    return false;
+                }
+            };
+            self.slot.install(set);
+            self.gain_buf = vec![1.0; key.max_block.max(1)];
         }
-        self.active_preset = self.params.preset.value().index();
-        self.restart_requested = false;
-        context.set_latency_samples(self.latency());
+        let latency = self.slot.current().map_or(0, |c| c.latency_samples);
+        context.set_latency_samples(latency);
         true
     }
 
     fn reset(&mut self) {
         let c = controls_from(&self.params);
-        if let Some(chans) = self.bank.get_mut(self.active_preset) {
-            for ch in chans {
+        let m = mode_from(&self.params);
+        if let Some(set) = self.slot.current_mut() {
+            for ch in &mut set.channels {
                 ch.reset(&c);
+                ch.snap_mode(m);
             }
         }
     }
@@ -189,46 +219,46 @@ impl Plugin for Voicecoil {
         _aux: &mut AuxiliaryBuffers,
         context: &mut impl ProcessContext<Self>,
     ) -> ProcessStatus {
-        if self.bank.is_empty() {
+        let Some(want) = self.wanted_key() else {
+            return ProcessStatus::Error("voicecoil: not activated");
+        };
+        if self.slot.current().is_none() {
             return ProcessStatus::Error("voicecoil: not activated");
         }
         let n = buffer.samples();
         if n > self.gain_buf.len() {
             return ProcessStatus::Error("voicecoil: block larger than announced");
         }
-        if !self.restart_requested
-            && self
-                .bank_key
-                .is_some_and(|k| k.quality != self.params.quality.value())
-        {
-            // Oversampling is fixed for a processor's life: the host re-activates us.
-            self.restart_requested = true;
-            context.request_restart();
-        }
         let controls = controls_from(&self.params);
-        let preset = self.params.preset.value().index();
-        if preset != self.active_preset {
-            self.active_preset = preset;
-            for ch in &mut self.bank[preset] {
-                ch.reset(&controls);
-            }
-            context.set_latency_samples(self.latency());
-        }
-        let mode = OutputMode {
-            signal: self.params.signal.value(),
-            distortion_only: self.params.dist_only.value(),
-            level_match: self.params.level_match.value(),
-        };
+        let mode = mode_from(&self.params);
         for g in &mut self.gain_buf[..n] {
             *g = util::db_to_gain(self.params.out_gain_db.smoothed.next());
         }
-        let chans = &mut self.bank[preset];
-        for (ch, io) in chans.iter_mut().zip(buffer.as_slice().iter_mut()) {
-            ch.apply(&controls);
-            ch.process(io, &self.gain_buf[..n], mode);
+        let events = self.slot.process(
+            buffer.as_slice(),
+            &self.gain_buf[..n],
+            &controls,
+            mode,
+            want,
+        );
+        if let Some((key, generation)) = events.build {
+            context.execute_background(Task::Build {
+                key,
+                generation,
+                controls,
+                mode,
+            });
         }
-        self.meters
-            .publish(chans.iter().map(|c| c.meters()), self.xmax_mm[preset]);
+        if events.collect {
+            context.execute_background(Task::Collect);
+        }
+        if let Some(latency) = events.latency_changed {
+            context.set_latency_samples(latency);
+        }
+        if let Some(set) = self.slot.current() {
+            self.meters
+                .publish(set.channels.iter().map(|c| c.meters()), set.xmax_mm);
+        }
         ProcessStatus::Normal
     }
 }

@@ -11,7 +11,13 @@
 //! | `dist_only` | output the isolated distortion: signal − the same signal of the linear model | bool |
 //! | `out_gain` | output gain (smoothed 20 ms) | −60 … +40 dB |
 //! | `level_match` | scale the output to the linear model's RMS (toggling an effect changes timbre, not loudness) | bool |
-//! | `quality` | oversampling ([`Quality`]: `auto`, `x4`, `x8`, `x16`); applied when the plugin is (re)activated | enum |
+//! | `quality` | oversampling ([`Quality`]: `auto`, `x4`, `x8`, `x16`, `eco`); switched while playing (new engine built off the audio thread, 20 ms crossfade) | enum |
+//! | `enclosure` | acoustic load ([`EnclosureChoice`]: `preset`, `infinite_baffle`, `sealed`, `vented`); switched while playing like `quality` | enum |
+//!
+//! `preset`, `quality` and `enclosure` rebuild the engine: the new `Processor`s are built on
+//! nice-plug's background thread, handed to the audio thread through a lock-free queue and
+//! crossfaded in over [`crate::swap::SWAP_FADE_MS`]; the old ones are dropped off the audio
+//! thread.
 
 use crate::presets::PresetChoice;
 use nice_plug::prelude::*;
@@ -56,6 +62,72 @@ pub enum Quality {
     #[id = "x16"]
     #[name = "16x"]
     X16,
+    /// The host rate (`Oversampling::Factor(1)`, raised only if the model needs it for
+    /// stability): the cheapest; harmonics above the host Nyquist alias; one sample more
+    /// latency. Last, so that the earlier indices stay what hosts saved.
+    #[id = "eco"]
+    #[name = "1x (eco)"]
+    Eco,
+}
+
+/// The acoustic load behind the driver. The preset's driver parameters give the box volumes
+/// (see [`EnclosureChoice::enclosure`]).
+#[derive(Enum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum EnclosureChoice {
+    /// Whatever the preset's `[enclosure]` section says (every bundled preset: infinite baffle).
+    #[id = "preset"]
+    #[name = "Preset's"]
+    Preset,
+    /// No box.
+    #[id = "infinite_baffle"]
+    #[name = "Infinite baffle"]
+    InfiniteBaffle,
+    /// Closed box for a total Q of 0.707: `V_B = V_AS/((0.707/Q_TS)² − 1)`, with the ratio
+    /// `V_AS/V_B` held within 0.5 … 10 (a high-Q driver gets `V_B = 2 V_AS`).
+    #[id = "sealed"]
+    #[name = "Sealed (Qtc 0.707)"]
+    Sealed,
+    /// Bass reflex after Keele's approximations of the flat alignments:
+    /// `V_B = 15 Q_TS^2.87 V_AS` (held within 0.2 … 5 V_AS), `f_B = 0.42 f_S Q_TS^−0.9`,
+    /// port `Q_P = 50`.
+    #[id = "vented"]
+    #[name = "Vented (Keele)"]
+    Vented,
+}
+
+impl EnclosureChoice {
+    /// The enclosure for `speaker` (its own for [`EnclosureChoice::Preset`]), from the driver's
+    /// small-signal parameters: `V_AS = ρc² S_D²/K_MS(0)`, `Q_TS = 2π f_S M_MS/(R_MS + Bl(0)²/R_E)`.
+    pub fn enclosure(self, speaker: &voicecoil::model::Speaker) -> voicecoil::model::Enclosure {
+        use voicecoil::model::{
+            Chamber, Enclosure, Port, AIR_DENSITY_KG_M3 as RHO, SPEED_OF_SOUND_M_S as C,
+        };
+        let vas_m3 = RHO * C * C * speaker.sd_m2 * speaker.sd_m2 / speaker.kms.rest();
+        let fs_hz = speaker.fs_hz();
+        let bl = speaker.bl.rest();
+        let qts = 2.0 * std::f64::consts::PI * fs_hz * speaker.mms_kg
+            / (speaker.rms_kg_per_s + bl * bl / speaker.re_ohm);
+        let chamber = |v: f64| Chamber {
+            volume_m3: v,
+            leak_r_al: None,
+            absorption_r_ab: 0.0,
+        };
+        match self {
+            EnclosureChoice::Preset => speaker.enclosure.clone(),
+            EnclosureChoice::InfiniteBaffle => Enclosure::InfiniteBaffle,
+            EnclosureChoice::Sealed => {
+                let alpha = ((0.707 / qts).powi(2) - 1.0).clamp(0.5, 10.0);
+                Enclosure::Sealed(chamber(vas_m3 / alpha))
+            }
+            EnclosureChoice::Vented => {
+                let v = (15.0 * qts.powf(2.87)).clamp(0.2, 5.0) * vas_m3;
+                let fb_hz = 0.42 * fs_hz * qts.powf(-0.9);
+                let c = chamber(v);
+                let port = Port::tuned(&c, fb_hz, 50.0);
+                Enclosure::Vented(c, port)
+            }
+        }
+    }
 }
 
 impl Quality {
@@ -67,6 +139,7 @@ impl Quality {
             Quality::X4 => Oversampling::Factor(4),
             Quality::X8 => Oversampling::Factor(8),
             Quality::X16 => Oversampling::Factor(16),
+            Quality::Eco => Oversampling::Factor(1),
         }
     }
 }
@@ -115,6 +188,8 @@ pub struct VoicecoilParams {
     pub level_match: BoolParam,
     #[id = "quality"]
     pub quality: EnumParam<Quality>,
+    #[id = "enclosure"]
+    pub enclosure: EnumParam<EnclosureChoice>,
 }
 
 fn strength(effect: Effect) -> FloatParam {
@@ -178,6 +253,7 @@ impl Default for VoicecoilParams {
             .with_smoother(SmoothingStyle::Linear(20.0)),
             level_match: BoolParam::new("Level match", false),
             quality: EnumParam::new("Oversampling", Quality::Auto).non_automatable(),
+            enclosure: EnumParam::new("Enclosure", EnclosureChoice::Preset).non_automatable(),
         }
     }
 }

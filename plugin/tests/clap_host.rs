@@ -12,7 +12,7 @@ use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::{clap_param_id, processor_config};
 
 /// The frozen parameter ids (see plugin/src/params.rs).
-const FROZEN_IDS: [&str; 20] = [
+const FROZEN_IDS: [&str; 21] = [
     "preset",
     "drive_v",
     "s_bl",
@@ -33,6 +33,7 @@ const FROZEN_IDS: [&str; 20] = [
     "out_gain",
     "level_match",
     "quality",
+    "enclosure",
 ];
 
 fn tone(sample_rate_hz: f64, n: usize, parts: &[(f64, f64)]) -> Vec<f32> {
@@ -63,10 +64,11 @@ fn parameters_have_the_frozen_ids() {
         let p = host.param(clap_param_id(id));
         assert!(p.max > p.min, "{id}: range {}..{}", p.min, p.max);
     }
-    // Stepped parameters report index ranges: 3 presets, 3 signals, 4 qualities.
+    // Stepped parameters report index ranges: 3 presets, 3 signals, 5 qualities, 4 enclosures.
     assert_eq!(host.param(clap_param_id("preset")).max, 2.0);
     assert_eq!(host.param(clap_param_id("signal")).max, 2.0);
-    assert_eq!(host.param(clap_param_id("quality")).max, 3.0);
+    assert_eq!(host.param(clap_param_id("quality")).max, 4.0);
+    assert_eq!(host.param(clap_param_id("enclosure")).max, 3.0);
     assert_eq!(host.param(clap_param_id("s_doppler")).name, "Doppler");
 }
 

@@ -191,6 +191,8 @@ fn random_automation_never_produces_nan_or_fails() {
         "dist_only",
         "out_gain",
         "level_match",
+        "enclosure",
+        "quality",
     ];
     let host = Host::load();
     let maxes: Vec<f64> = ids

@@ -1,28 +1,47 @@
 //! What the plugin's `process` runs per block (control changes, the model pair, output
-//! forming, meter publishing, preset-bank reset) never allocates: a counting global allocator
-//! sees zero allocations across toggles, extreme controls and every bundled preset.
+//! forming with its crossfades and the linear model's start and stop, meter publishing, the
+//! engine-set swap with its crossfade and hand-back) never allocates: a counting global
+//! allocator sees zero allocations on the audio thread across toggles, mode switches, extreme
+//! controls and preset/enclosure/quality switches. Only the calling thread is counted, so the
+//! "background" work (building and dropping engine sets) may allocate.
 //! (The engine's own no-allocation test covers `Processor`; the nice-plug wrapper is covered
 //! by nice-plug's `assert_process_allocs` feature in its debug builds.)
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
 
 struct Counting;
-static COUNTING: AtomicBool = AtomicBool::new(false);
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+static DEALLOCS: AtomicUsize = AtomicUsize::new(0);
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(|c| c.get()).unwrap_or(false)
+}
+
+fn set_counting(on: bool) {
+    COUNTING.with(|c| c.set(on));
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        if counting() {
+            DEALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
         unsafe { System.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if COUNTING.load(Ordering::Relaxed) {
+        if counting() {
             ALLOCS.fetch_add(1, Ordering::Relaxed);
         }
         unsafe { System.realloc(p, l, n) }
@@ -35,9 +54,10 @@ static GLOBAL: Counting = Counting;
 use voicecoil::model::{Effect, Strengths};
 use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode};
 use voicecoil_plugin::meters::UiMeters;
-use voicecoil_plugin::params::{OutputSignal, Quality};
+use voicecoil_plugin::params::{EnclosureChoice, OutputSignal, Quality};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
+use voicecoil_plugin::swap::{build_engine_set, EngineKey, EngineSlot, Mailbox};
 
 #[test]
 fn the_per_block_path_never_allocates() {
@@ -47,18 +67,6 @@ fn the_per_block_path_never_allocates() {
         strengths: Strengths::all(),
         coil_shift_m: 0.0,
     };
-    let mut bank: Vec<Vec<ChannelEngine>> = PresetChoice::ALL
-        .iter()
-        .map(|p| {
-            let spk = p.speaker().unwrap();
-            (0..2)
-                .map(|_| ChannelEngine::new(&spk, &cfg, base, 512).unwrap())
-                .collect()
-        })
-        .collect();
-    let meters = UiMeters::default();
-    let gain = vec![0.5f32; 512];
-    let mut io = vec![0.0f32; 512];
     let modes = [
         OutputMode {
             signal: OutputSignal::Pressure,
@@ -76,8 +84,20 @@ fn the_per_block_path_never_allocates() {
             level_match: true,
         },
     ];
+    let mut bank: Vec<Vec<ChannelEngine>> = PresetChoice::ALL
+        .iter()
+        .map(|p| {
+            let spk = p.speaker().unwrap();
+            (0..2)
+                .map(|_| ChannelEngine::new(&spk, &cfg, base, modes[0], 512).unwrap())
+                .collect()
+        })
+        .collect();
+    let meters = UiMeters::default();
+    let gain = vec![0.5f32; 512];
+    let mut io = vec![0.0f32; 512];
     let drives = [8.0, 100.0, 0.1, f64::NAN, 1e9, 30.0];
-    COUNTING.store(true, Ordering::SeqCst);
+    set_counting(true);
     for step in 0..60usize {
         let preset = step / 20;
         let mut c = base;
@@ -96,15 +116,122 @@ fn the_per_block_path_never_allocates() {
                 *x = ((step * 512 + k) as f32 * 0.01).sin();
             }
             ch.apply(&c);
-            ch.process(&mut io[..block], &gain[..block], modes[step % 3]);
+            // The mode changes every 3 steps: fades, linear-model starts and stops.
+            ch.process(&mut io[..block], &gain[..block], modes[(step / 3) % 3]);
             assert!(io[..block].iter().all(|x| x.is_finite()));
         }
         meters.publish(bank[preset].iter().map(|c| c.meters()), 8.0);
     }
-    COUNTING.store(false, Ordering::SeqCst);
+    set_counting(false);
     assert_eq!(
         ALLOCS.load(Ordering::SeqCst),
         0,
         "allocations on the per-block path"
     );
+}
+
+/// The audio-thread side of an engine swap: requests, hand-over, the 20 ms crossfade and the
+/// hand-back, across preset, enclosure and quality switches (with mode changes during fades),
+/// allocate and free nothing on the audio thread. The test thread plays the background
+/// thread between blocks, with counting off.
+#[test]
+fn engine_swaps_never_allocate_on_the_audio_thread() {
+    let mailbox = Arc::new(Mailbox::default());
+    let mut slot = EngineSlot::new(mailbox.clone());
+    let c = Controls {
+        drive_v: 8.0,
+        strengths: Strengths::all(),
+        coil_shift_m: 0.0,
+    };
+    let mode = |k: usize| OutputMode {
+        signal: if k % 4 == 3 {
+            OutputSignal::Displacement
+        } else {
+            OutputSignal::Pressure
+        },
+        distortion_only: k % 2 == 1,
+        level_match: k % 3 == 2,
+    };
+    let key0 = EngineKey {
+        preset: PresetChoice::DriverB,
+        enclosure: EnclosureChoice::Preset,
+        quality: Quality::Auto,
+        sample_rate_hz: 48_000.0,
+        channels: 2,
+        max_block: 256,
+    };
+    slot.install(build_engine_set(key0, 1, c, mode(0)).unwrap());
+    let wants = [
+        key0,
+        EngineKey {
+            preset: PresetChoice::DriverA,
+            ..key0
+        },
+        EngineKey {
+            enclosure: EnclosureChoice::Vented,
+            ..key0
+        },
+        EngineKey {
+            quality: Quality::Eco,
+            ..key0
+        },
+        EngineKey {
+            enclosure: EnclosureChoice::Sealed,
+            preset: PresetChoice::Tweeter,
+            ..key0
+        },
+    ];
+    let gain = vec![1.0f32; 256];
+    let mut bufs = vec![vec![0.0f32; 256]; 2];
+    let (mut swaps, mut latency_changes) = (0, 0);
+    let mut last_generation = 1;
+    for step in 0..400usize {
+        let want = wants[(step / 40) % wants.len()];
+        let block = 64 + (step * 29) % 192;
+        for (ch, b) in bufs.iter_mut().enumerate() {
+            for (k, x) in b[..block].iter_mut().enumerate() {
+                *x = ((step * 256 + k) as f32 * 0.013 + ch as f32).sin();
+            }
+        }
+        let m = mode(step / 7);
+        set_counting(true);
+        let events = {
+            let mut io: [&mut [f32]; 2] = {
+                let (a, b) = bufs.split_at_mut(1);
+                [&mut a[0][..block], &mut b[0][..block]]
+            };
+            slot.process(&mut io, &gain[..block], &c, m, want)
+        };
+        set_counting(false);
+        assert!(bufs
+            .iter()
+            .all(|b| b[..block].iter().all(|x| x.is_finite())));
+        // The background thread's part.
+        if let Some((key, generation)) = events.build {
+            mailbox.deliver(Box::new(build_engine_set(key, generation, c, m).unwrap()));
+        }
+        if events.collect {
+            mailbox.collect();
+        }
+        if events.latency_changed.is_some() {
+            latency_changes += 1;
+        }
+        let generation = slot.current().unwrap().generation;
+        if generation != last_generation {
+            swaps += 1;
+            last_generation = generation;
+            assert_eq!(slot.current().unwrap().key, want);
+        }
+    }
+    assert_eq!(
+        (
+            ALLOCS.load(Ordering::SeqCst),
+            DEALLOCS.load(Ordering::SeqCst)
+        ),
+        (0, 0),
+        "allocations / frees on the audio thread"
+    );
+    assert!(swaps >= 9, "only {swaps} swaps");
+    // Eco (Factor(1)) has one sample more latency: two changes per cycle through it.
+    assert!(latency_changes >= 2, "latency never changed");
 }

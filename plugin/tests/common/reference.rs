@@ -2,7 +2,7 @@
 //! each parameter change applied through the Processor setters at the change's sample position
 //! (which is what sample-accurate automation means), and the plugin's documented output scale.
 
-use voicecoil::engine::Processor;
+use voicecoil::engine::{Output, Processor};
 use voicecoil::model::Effect;
 use voicecoil_plugin::nice_plug::prelude::Param;
 use voicecoil_plugin::params::{Quality, VoicecoilParams, PRESSURE_FULL_SCALE_PA};
@@ -67,6 +67,9 @@ pub fn reference_pressure(
     let params = VoicecoilParams::default();
     let speaker = preset.speaker().unwrap();
     let mut p = Processor::new(&speaker, &processor_config(sample_rate_hz, Quality::Auto)).unwrap();
+    // The plugin computes only the signal it outputs (which changes the filter's summation
+    // order, not the result beyond rounding); so does the reference, for bitwise comparisons.
+    p.set_outputs(&[Output::Pressure]);
     p.set_drive_gain(f64::from(params.drive_v.value()));
     for e in Effect::ALL {
         p.set_strength(e, f64::from(params.strength(e).value()));

@@ -1,0 +1,155 @@
+//! The plugin's per-block cost and its output's aliasing, per quality. A measurement, not a
+//! test (no assertions on time).
+//!
+//! - CPU: share of one 64-sample stereo block at 48 kHz (1.333 ms) spent in the plugin's
+//!   per-block work (two channels, every effect on, 8 V drive, a 50 Hz tone), for each bundled
+//!   preset and quality, with the linear model idle (plain output) and running
+//!   (distortion-only).
+//! - Aliasing: a 5 kHz tone at high drive (tweeter 4 V, Driver A 20 V) through the plugin's
+//!   channel (pressure output), 1 s analysed after 1 s of settling. Harmonics of 5 kHz above
+//!   24 kHz fold onto multiples of 1 kHz that are not multiples of 5 kHz; the largest such
+//!   component relative to the fundamental is the aliasing level (dB).
+//!
+//! `cargo bench -p voicecoil-plugin --bench plugin_block`
+
+use std::time::Instant;
+use voicecoil::model::Strengths;
+use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode};
+use voicecoil_plugin::params::{OutputSignal, Quality};
+use voicecoil_plugin::presets::PresetChoice;
+use voicecoil_plugin::processor_config;
+
+const FS: f64 = 48_000.0;
+const QUALITIES: [Quality; 3] = [Quality::Eco, Quality::Auto, Quality::X4];
+
+fn mode(distortion_only: bool) -> OutputMode {
+    OutputMode {
+        signal: OutputSignal::Pressure,
+        distortion_only,
+        level_match: false,
+    }
+}
+
+fn controls(drive_v: f64) -> Controls {
+    Controls {
+        drive_v,
+        strengths: Strengths::all(),
+        coil_shift_m: 0.0,
+    }
+}
+
+/// Seconds per 64-sample stereo block.
+fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> (f64, u32) {
+    let block = 64;
+    let seconds = 4.0;
+    let blocks = (seconds * FS) as usize / block;
+    let spk = preset.speaker().unwrap();
+    let cfg = processor_config(FS, quality);
+    let mut chans: Vec<ChannelEngine> = (0..2)
+        .map(|_| ChannelEngine::new(&spk, &cfg, controls(8.0), mode(dist_only), block).unwrap())
+        .collect();
+    let factor = voicecoil::engine::Processor::new(&spk, &cfg)
+        .unwrap()
+        .oversampling_factor();
+    let gain = vec![1.0f32; block];
+    let mut io = vec![0.0f32; block];
+    let start = Instant::now();
+    for b in 0..blocks {
+        for ch in &mut chans {
+            for (k, x) in io.iter_mut().enumerate() {
+                *x = (2.0 * std::f32::consts::PI * 50.0 * (b * block + k) as f32 / FS as f32).sin();
+            }
+            ch.process(&mut io, &gain, mode(dist_only));
+        }
+    }
+    (start.elapsed().as_secs_f64() / blocks as f64, factor)
+}
+
+/// |DFT| at `f_hz` of a Hann-windowed `x`.
+fn magnitude(x: &[f64], f_hz: f64) -> f64 {
+    let n = x.len() as f64;
+    let (mut re, mut im) = (0.0, 0.0);
+    for (k, v) in x.iter().enumerate() {
+        let w = 0.5 - 0.5 * (2.0 * std::f64::consts::PI * k as f64 / n).cos();
+        let ph = 2.0 * std::f64::consts::PI * f_hz * k as f64 / FS;
+        re += w * v * ph.cos();
+        im -= w * v * ph.sin();
+    }
+    (re * re + im * im).sqrt()
+}
+
+/// Largest alias relative to the fundamental, and largest harmonic, dB.
+fn aliasing_db(preset: PresetChoice, drive_v: f64, quality: Quality) -> (f64, f64) {
+    let spk = preset.speaker().unwrap();
+    let cfg = processor_config(FS, quality);
+    let n = 2 * FS as usize;
+    let mut ch = ChannelEngine::new(&spk, &cfg, controls(drive_v), mode(false), 4096).unwrap();
+    let mut io: Vec<f32> = (0..n)
+        .map(|k| (2.0 * std::f64::consts::PI * 5000.0 * k as f64 / FS).sin() as f32)
+        .collect();
+    let gain = vec![1.0f32; n];
+    ch.process(&mut io, &gain, mode(false));
+    let y: Vec<f64> = io[FS as usize..].iter().map(|v| f64::from(*v)).collect();
+    let fund = magnitude(&y, 5000.0);
+    let (mut alias, mut harmonic) = (0.0f64, 0.0f64);
+    for k in 1..24 {
+        let a = magnitude(&y, 1000.0 * k as f64) / fund;
+        if k % 5 == 0 {
+            if k > 5 {
+                harmonic = harmonic.max(a);
+            }
+        } else {
+            alias = alias.max(a);
+        }
+    }
+    (20.0 * alias.log10(), 20.0 * harmonic.log10())
+}
+
+fn main() {
+    let block_s = 64.0 / FS;
+    println!(
+        "CPU: one 64-sample stereo block at 48 kHz ({:.3} ms), every effect on",
+        block_s * 1e3
+    );
+    println!("preset      quality  factor  plain us  plain %  dist-only us  dist-only %");
+    for preset in PresetChoice::ALL {
+        for quality in QUALITIES {
+            let (plain, factor) = block_seconds(preset, quality, false);
+            let (dist, _) = block_seconds(preset, quality, true);
+            println!(
+                "{:<12}{:<9}{:>6}  {:>8.1}  {:>6.2}  {:>12.1}  {:>10.2}",
+                preset
+                    .source()
+                    .1
+                    .trim_start_matches("presets/")
+                    .trim_end_matches(".toml"),
+                format!("{quality:?}"),
+                factor,
+                plain * 1e6,
+                100.0 * plain / block_s,
+                dist * 1e6,
+                100.0 * dist / block_s
+            );
+        }
+    }
+    println!();
+    println!("Aliasing: 5 kHz tone at high drive, plugin pressure output, 48 kHz");
+    println!("preset      drive  quality  largest alias dB  largest harmonic dB");
+    for (preset, drive_v) in [(PresetChoice::Tweeter, 4.0), (PresetChoice::DriverA, 20.0)] {
+        for quality in QUALITIES {
+            let (a, h) = aliasing_db(preset, drive_v, quality);
+            println!(
+                "{:<12}{:>4} V  {:<9}{:>16.1}  {:>19.1}",
+                preset
+                    .source()
+                    .1
+                    .trim_start_matches("presets/")
+                    .trim_end_matches(".toml"),
+                drive_v,
+                format!("{quality:?}"),
+                a,
+                h
+            );
+        }
+    }
+}

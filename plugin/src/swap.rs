@@ -1,0 +1,353 @@
+//! Changing the driver, enclosure or oversampling quality while playing: a new set of
+//! processors is built off the audio thread (they allocate), handed to the audio thread through
+//! a lock-free queue, crossfaded in over [`SWAP_FADE_MS`], and the old set is handed back
+//! through a second queue to be dropped off the audio thread.
+//!
+//! Threads: [`build_engine_set`] and [`Mailbox::collect`] run on a background thread (nice-plug's
+//! task executor); [`EngineSlot`] lives on the audio thread. The queues are crossbeam's
+//! `ArrayQueue` (bounded, lock-free, no allocation on push/pop of a `Box`).
+
+use crate::channel::{raised_cosine, ChannelEngine, Controls, OutputMode, START_RAMP_MS};
+use crate::params::{EnclosureChoice, Quality};
+use crate::presets::PresetChoice;
+use crate::processor_config;
+use crossbeam_queue::ArrayQueue;
+use std::sync::Arc;
+
+/// Crossfade time from the old engine set to the new one (ms), raised-cosine.
+pub const SWAP_FADE_MS: f64 = 20.0;
+/// A build request not delivered within this time (s of audio) is sent again.
+pub const REQUEST_RETRY_S: f64 = 1.0;
+/// Capacity of each hand-over queue.
+const QUEUE_CAPACITY: usize = 8;
+
+/// What an engine set is built for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EngineKey {
+    pub preset: PresetChoice,
+    pub enclosure: EnclosureChoice,
+    pub quality: Quality,
+    pub sample_rate_hz: f32,
+    pub channels: usize,
+    pub max_block: usize,
+}
+
+/// One processor pair per channel, for one key.
+pub struct EngineSet {
+    pub key: EngineKey,
+    /// Which request built it (the slot ignores sets of older requests).
+    pub generation: u64,
+    pub channels: Vec<ChannelEngine>,
+    /// The preset's stated Xmax (mm), NaN if none.
+    pub xmax_mm: f32,
+    /// Host samples of latency.
+    pub latency_samples: u32,
+}
+
+/// Builds an engine set. Allocates: never on the audio thread.
+pub fn build_engine_set(
+    key: EngineKey,
+    generation: u64,
+    controls: Controls,
+    mode: OutputMode,
+) -> Result<EngineSet, String> {
+    let mut speaker = key.preset.speaker()?;
+    speaker.enclosure = key.enclosure.enclosure(&speaker);
+    let cfg = processor_config(f64::from(key.sample_rate_hz), key.quality);
+    let mut channels = Vec::with_capacity(key.channels);
+    for _ in 0..key.channels {
+        channels.push(
+            ChannelEngine::new(&speaker, &cfg, controls, mode, key.max_block)
+                .map_err(|e| format!("{}: {e}", key.preset.source().1))?,
+        );
+    }
+    let latency_samples = channels.first().map_or(0, |c| c.latency_samples() as u32);
+    Ok(EngineSet {
+        key,
+        generation,
+        channels,
+        xmax_mm: speaker.xmax_m.map_or(f32::NAN, |x| (x * 1e3) as f32),
+        latency_samples,
+    })
+}
+
+/// The two hand-over queues, shared by the audio thread and the background thread.
+pub struct Mailbox {
+    ready: ArrayQueue<Box<EngineSet>>,
+    retired: ArrayQueue<Box<EngineSet>>,
+}
+
+impl Default for Mailbox {
+    fn default() -> Self {
+        Mailbox {
+            ready: ArrayQueue::new(QUEUE_CAPACITY),
+            retired: ArrayQueue::new(QUEUE_CAPACITY),
+        }
+    }
+}
+
+impl Mailbox {
+    /// Background thread: offers a built set to the audio thread (dropped here if the queue is
+    /// full, which only happens when requests outrun the audio thread).
+    pub fn deliver(&self, set: Box<EngineSet>) {
+        drop(self.ready.push(set));
+    }
+
+    /// Background thread: drops every set the audio thread handed back.
+    pub fn collect(&self) {
+        while let Some(set) = self.retired.pop() {
+            drop(set);
+        }
+    }
+
+    /// Any thread but the audio thread: drops undelivered sets too (e.g. on re-activation).
+    pub fn clear(&self) {
+        self.collect();
+        while let Some(set) = self.ready.pop() {
+            drop(set);
+        }
+    }
+}
+
+/// What the audio thread must tell the host or the background thread after a block.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SlotEvents {
+    /// The latency changed to this (host samples).
+    pub latency_changed: Option<u32>,
+    /// Sets were handed back: run [`Mailbox::collect`] in the background.
+    pub collect: bool,
+    /// A new set must be built for this key and generation.
+    pub build: Option<(EngineKey, u64)>,
+}
+
+/// The audio thread's engines: the current set and, during a swap, the one fading out.
+pub struct EngineSlot {
+    mailbox: Arc<Mailbox>,
+    current: Option<Box<EngineSet>>,
+    fading_out: Option<Box<EngineSet>>,
+    /// A set that arrived during a fade, waiting for it to end.
+    waiting: Option<Box<EngineSet>>,
+    /// A set the retired queue had no room for; retried every block.
+    unretired: Option<Box<EngineSet>>,
+    fade_pos: usize,
+    fade_len: usize,
+    /// Input fade-in length of the new set (samples).
+    start_len: usize,
+    /// The key and generation last requested.
+    requested: Option<(EngineKey, u64)>,
+    /// Samples processed since the request that has not arrived yet (a lost request, e.g. a
+    /// full task queue, is repeated after [`REQUEST_RETRY_S`]).
+    waiting_samples: usize,
+    /// The largest generation ever issued (generations are never reused).
+    last_generation: u64,
+    /// Input copy and old-set output per channel during a fade.
+    scratch: Vec<Vec<f32>>,
+}
+
+impl EngineSlot {
+    /// An empty slot sharing `mailbox` with the background thread.
+    pub fn new(mailbox: Arc<Mailbox>) -> EngineSlot {
+        EngineSlot {
+            mailbox,
+            current: None,
+            fading_out: None,
+            waiting: None,
+            unretired: None,
+            fade_pos: 0,
+            fade_len: 1,
+            start_len: 1,
+            requested: None,
+            waiting_samples: 0,
+            last_generation: 0,
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Main thread (activation): installs `set` at once, dropping everything else here.
+    /// Allocates the crossfade buffers.
+    pub fn install(&mut self, set: EngineSet) {
+        self.fading_out = None;
+        self.waiting = None;
+        self.unretired = None;
+        self.mailbox.clear();
+        let key = set.key;
+        self.requested = Some((key, set.generation));
+        self.last_generation = self.last_generation.max(set.generation);
+        self.fade_len =
+            ((SWAP_FADE_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
+        self.start_len =
+            ((START_RAMP_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
+        self.scratch = vec![vec![0.0; key.max_block.max(1)]; key.channels];
+        self.current = Some(Box::new(set));
+    }
+
+    /// The current set.
+    pub fn current(&self) -> Option<&EngineSet> {
+        self.current.as_deref()
+    }
+
+    /// The current set, mutable.
+    pub fn current_mut(&mut self) -> Option<&mut EngineSet> {
+        self.current.as_deref_mut()
+    }
+
+    /// Whether a swap crossfade is running.
+    pub fn is_fading(&self) -> bool {
+        self.fading_out.is_some()
+    }
+
+    /// The generation last requested (or installed).
+    pub fn requested_generation(&self) -> u64 {
+        self.requested.map_or(0, |r| r.1)
+    }
+
+    /// A generation never issued before (for a set built outside [`EngineSlot::process`]).
+    pub fn next_generation(&self) -> u64 {
+        self.last_generation + 1
+    }
+
+    fn retire(&mut self, set: Box<EngineSet>, events: &mut SlotEvents) -> Option<Box<EngineSet>> {
+        match self.mailbox.retired.push(set) {
+            Ok(()) => {
+                events.collect = true;
+                None
+            }
+            Err(set) => Some(set),
+        }
+    }
+
+    /// Processes one block in place (`io[ch]`, all of length ≤ the announced maximum) with
+    /// the engine set for `want` (requesting a build when `want` changed), crossfading when a
+    /// new set arrives. Never allocates, locks or drops a set.
+    pub fn process(
+        &mut self,
+        io: &mut [&mut [f32]],
+        gain: &[f32],
+        controls: &Controls,
+        mode: OutputMode,
+        want: EngineKey,
+    ) -> SlotEvents {
+        let mut events = SlotEvents::default();
+        // 1. Hand back what could not be handed back before.
+        if let Some(set) = self.unretired.take() {
+            self.unretired = self.retire(set, &mut events);
+        }
+        // 2. Ask for the set `want` needs.
+        let n = io.first().map_or(0, |c| c.len());
+        let satisfied = self.current.as_ref().map(|c| c.generation) == self.requested.map(|r| r.1);
+        if satisfied || self.waiting.is_some() {
+            self.waiting_samples = 0;
+        } else {
+            self.waiting_samples += n;
+        }
+        let retry = self.waiting_samples as f64
+            > REQUEST_RETRY_S
+                * self
+                    .requested
+                    .map_or(48_000.0, |r| f64::from(r.0.sample_rate_hz));
+        if self.requested.map(|r| r.0) != Some(want) || retry {
+            let back_to_current = self
+                .current
+                .as_ref()
+                .filter(|c| c.key == want && !retry)
+                .map(|c| c.generation);
+            if let Some(generation) = back_to_current {
+                // Switched back before the other set arrived: keep playing the current one.
+                self.requested = Some((want, generation));
+            } else {
+                self.last_generation += 1;
+                self.requested = Some((want, self.last_generation));
+                events.build = Some((want, self.last_generation));
+            }
+            self.waiting_samples = 0;
+        }
+        // 3. Take delivered sets: the newest requested one waits for the running fade to end.
+        while self.unretired.is_none() {
+            let Some(set) = self.mailbox.ready.pop() else {
+                break;
+            };
+            let fresh = Some(set.generation) == self.requested.map(|r| r.1)
+                && set.key.channels == io.len()
+                && set.key.max_block <= self.scratch.first().map_or(0, |s| s.len());
+            if fresh {
+                if let Some(old) = self.waiting.replace(set) {
+                    self.unretired = self.retire(old, &mut events);
+                }
+            } else {
+                self.unretired = self.retire(set, &mut events);
+            }
+        }
+        let requested_generation = self.requested.map(|r| r.1);
+        if self.unretired.is_none()
+            && self
+                .waiting
+                .as_ref()
+                .is_some_and(|w| Some(w.generation) != requested_generation)
+        {
+            // Superseded while it waited.
+            if let Some(set) = self.waiting.take() {
+                self.unretired = self.retire(set, &mut events);
+            }
+        }
+        let ready_to_swap = self
+            .waiting
+            .as_ref()
+            .is_some_and(|w| Some(w.generation) == requested_generation);
+        if ready_to_swap && self.fading_out.is_none() && self.unretired.is_none() {
+            if let Some(mut new) = self.waiting.take() {
+                for ch in &mut new.channels {
+                    ch.reset(controls);
+                    ch.snap_mode(mode);
+                }
+                let old_latency = self.current.as_ref().map(|c| c.latency_samples);
+                if old_latency != Some(new.latency_samples) {
+                    events.latency_changed = Some(new.latency_samples);
+                }
+                self.fading_out = self.current.replace(new);
+                self.fade_pos = 0;
+            }
+        }
+        // 4. Run.
+        let Some(cur) = self.current.as_deref_mut() else {
+            return events;
+        };
+        match self.fading_out.as_deref_mut() {
+            None => {
+                for (ch, buf) in cur.channels.iter_mut().zip(io.iter_mut()) {
+                    ch.apply(controls);
+                    ch.process(buf, gain, mode);
+                }
+            }
+            Some(old) => {
+                for ((k, buf), old_buf) in io.iter_mut().enumerate().zip(self.scratch.iter_mut()) {
+                    let old_buf = &mut old_buf[..n];
+                    old_buf.copy_from_slice(buf);
+                    old.channels[k].apply(controls);
+                    old.channels[k].process(old_buf, gain, mode);
+                    // The new set starts from rest: raise its input, no voltage step.
+                    for (j, x) in buf.iter_mut().enumerate() {
+                        let t = (self.fade_pos + j) as f64 / self.start_len as f64;
+                        if t >= 1.0 {
+                            break;
+                        }
+                        *x = (f64::from(*x) * raised_cosine(t)) as f32;
+                    }
+                    cur.channels[k].apply(controls);
+                    cur.channels[k].process(buf, gain, mode);
+                    for (j, (y, y_old)) in buf.iter_mut().zip(old_buf.iter()).enumerate() {
+                        let w =
+                            raised_cosine((self.fade_pos + j + 1) as f64 / self.fade_len as f64);
+                        *y = (w * f64::from(*y) + (1.0 - w) * f64::from(*y_old)) as f32;
+                    }
+                }
+                self.fade_pos += n;
+                if self.fade_pos >= self.fade_len && self.unretired.is_none() {
+                    if let Some(old) = self.fading_out.take() {
+                        self.unretired = self.retire(old, &mut events);
+                    }
+                }
+            }
+        }
+        events
+    }
+}
