@@ -4,7 +4,7 @@
 //! Parameters and their frozen ids: see [`params`]. Real-time contract of `process`: no
 //! allocation, no lock, finite output whatever the automation. The `Processor`s (they
 //! allocate) are built in `activate` for the current driver, enclosure and quality, and on
-//! nice-plug's background thread when one of those changes while playing; [`swap`] hands them
+//! the plugin's builder thread when one of those changes while playing; [`swap`] hands them
 //! to the audio thread and crossfades.
 
 pub mod channel;
@@ -22,7 +22,7 @@ use meters::UiMeters;
 use nice_plug::prelude::*;
 use params::{Quality, VoicecoilParams};
 use std::sync::Arc;
-use swap::{build_engine_set, EngineKey, EngineSlot, Mailbox};
+use swap::{build_engine_set, BuildRequest, Builder, EngineKey, EngineSlot, Mailbox};
 use voicecoil::engine::ProcessorConfig;
 use voicecoil::model::{Effect, Strengths};
 
@@ -61,25 +61,14 @@ pub fn mode_from(params: &VoicecoilParams) -> OutputMode {
     }
 }
 
-/// Work for nice-plug's background thread.
-pub enum Task {
-    /// Build the engine set for this key and generation and deliver it to the audio thread.
-    Build {
-        key: EngineKey,
-        generation: u64,
-        controls: Controls,
-        mode: OutputMode,
-    },
-    /// Drop the sets the audio thread handed back.
-    Collect,
-}
-
 /// The plugin instance.
 pub struct Voicecoil {
     params: Arc<VoicecoilParams>,
     meters: Arc<UiMeters>,
     mailbox: Arc<Mailbox>,
     slot: EngineSlot,
+    /// Started at the first activation, stopped when the instance is dropped.
+    builder: Option<Builder>,
     /// Sample rate, channels and block size of the activation.
     activation: Option<(f32, usize, usize)>,
     gain_buf: Vec<f32>,
@@ -93,6 +82,7 @@ impl Default for Voicecoil {
             meters: Arc::new(UiMeters::default()),
             slot: EngineSlot::new(mailbox.clone()),
             mailbox,
+            builder: None,
             activation: None,
             gain_buf: Vec::new(),
         }
@@ -135,7 +125,7 @@ impl Plugin for Voicecoil {
     const SAMPLE_ACCURATE_AUTOMATION: bool = true;
     type Editor = nice_plug_egui::EguiEditor<editor::VoicecoilEditor>;
     type SysExMessage = ();
-    type BackgroundTask = Task;
+    type BackgroundTask = ();
 
     fn params(&self) -> Arc<dyn Params> {
         self.params.clone()
@@ -143,22 +133,6 @@ impl Plugin for Voicecoil {
 
     fn editor(&mut self, _async_executor: AsyncExecutor<Self>) -> Option<Self::Editor> {
         editor::create(self.params.clone(), self.meters.clone())
-    }
-
-    fn task_executor(&mut self) -> TaskExecutor<Self> {
-        let mailbox = self.mailbox.clone();
-        Box::new(move |task| match task {
-            Task::Build {
-                key,
-                generation,
-                controls,
-                mode,
-            } => match build_engine_set(key, generation, controls, mode) {
-                Ok(set) => mailbox.deliver(Box::new(set)),
-                Err(e) => nice_error!("voicecoil: cannot build the engine: {e}"),
-            },
-            Task::Collect => mailbox.collect(),
-        })
     }
 
     fn activate(
@@ -175,6 +149,15 @@ impl Plugin for Voicecoil {
         let Some(key) = self.wanted_key() else {
             return false;
         };
+        if self.builder.is_none() {
+            match Builder::start(self.mailbox.clone()) {
+                Ok(b) => self.builder = Some(b),
+                Err(e) => {
+                    nice_error!("voicecoil: cannot start the builder thread: {e}");
+                    return false;
+                }
+            }
+        }
         let keep = self
             .slot
             .current()
@@ -242,15 +225,12 @@ impl Plugin for Voicecoil {
             want,
         );
         if let Some((key, generation)) = events.build {
-            context.execute_background(Task::Build {
+            self.mailbox.request(BuildRequest {
                 key,
                 generation,
                 controls,
                 mode,
             });
-        }
-        if events.collect {
-            context.execute_background(Task::Collect);
         }
         if let Some(latency) = events.latency_changed {
             context.set_latency_samples(latency);

@@ -3,9 +3,16 @@
 //! a lock-free queue, crossfaded in over [`SWAP_FADE_MS`], and the old set is handed back
 //! through a second queue to be dropped off the audio thread.
 //!
-//! Threads: [`build_engine_set`] and [`Mailbox::collect`] run on a background thread (nice-plug's
-//! task executor); [`EngineSlot`] lives on the audio thread. The queues are crossbeam's
-//! `ArrayQueue` (bounded, lock-free, no allocation on push/pop of a `Box`).
+//! Threads: [`build_engine_set`] and [`Mailbox::collect`] run on the plugin's own [`Builder`]
+//! thread; [`EngineSlot`] lives on the audio thread. The queues are crossbeam's `ArrayQueue`
+//! (bounded, lock-free, no allocation on push/pop). The builder polls them every
+//! [`BUILDER_POLL_MS`], so the audio thread makes no system call to wake it.
+//!
+//! Why not nice-plug's background task executor: its worker thread is shared by every
+//! instance in the process and *exits* when it receives a task whose instance is gone (a
+//! task still queued when a plugin is removed); dropping the next instance then panics in a
+//! function that cannot unwind (seen in the host tests: nice-plug 0.4.2,
+//! `event_loop/background_thread.rs`).
 
 use crate::channel::{raised_cosine, ChannelEngine, Controls, OutputMode, START_RAMP_MS};
 use crate::params::{EnclosureChoice, Quality};
@@ -18,6 +25,8 @@ use std::sync::Arc;
 pub const SWAP_FADE_MS: f64 = 20.0;
 /// A build request not delivered within this time (s of audio) is sent again.
 pub const REQUEST_RETRY_S: f64 = 1.0;
+/// How often the builder thread looks for work (ms).
+pub const BUILDER_POLL_MS: u64 = 2;
 /// Capacity of each hand-over queue.
 const QUEUE_CAPACITY: usize = 8;
 
@@ -71,8 +80,18 @@ pub fn build_engine_set(
     })
 }
 
-/// The two hand-over queues, shared by the audio thread and the background thread.
+/// A request to build an engine set.
+#[derive(Clone, Copy, Debug)]
+pub struct BuildRequest {
+    pub key: EngineKey,
+    pub generation: u64,
+    pub controls: Controls,
+    pub mode: OutputMode,
+}
+
+/// The hand-over queues, shared by the audio thread and the builder thread.
 pub struct Mailbox {
+    requests: ArrayQueue<BuildRequest>,
     ready: ArrayQueue<Box<EngineSet>>,
     retired: ArrayQueue<Box<EngineSet>>,
 }
@@ -80,6 +99,7 @@ pub struct Mailbox {
 impl Default for Mailbox {
     fn default() -> Self {
         Mailbox {
+            requests: ArrayQueue::new(QUEUE_CAPACITY),
             ready: ArrayQueue::new(QUEUE_CAPACITY),
             retired: ArrayQueue::new(QUEUE_CAPACITY),
         }
@@ -87,6 +107,23 @@ impl Default for Mailbox {
 }
 
 impl Mailbox {
+    /// Audio thread: asks for a build (a full queue drops the request; the slot repeats it
+    /// after [`REQUEST_RETRY_S`]). Never allocates or blocks.
+    pub fn request(&self, r: BuildRequest) {
+        let _ = self.requests.force_push(r);
+    }
+
+    /// Builder thread: serves every pending request, then drops what was handed back.
+    pub fn serve(&self) {
+        while let Some(r) = self.requests.pop() {
+            match build_engine_set(r.key, r.generation, r.controls, r.mode) {
+                Ok(set) => self.deliver(Box::new(set)),
+                Err(e) => nice_plug::nice_error!("voicecoil: cannot build the engine: {e}"),
+            }
+        }
+        self.collect();
+    }
+
     /// Background thread: offers a built set to the audio thread (dropped here if the queue is
     /// full, which only happens when requests outrun the audio thread).
     pub fn deliver(&self, set: Box<EngineSet>) {
@@ -100,8 +137,10 @@ impl Mailbox {
         }
     }
 
-    /// Any thread but the audio thread: drops undelivered sets too (e.g. on re-activation).
+    /// Any thread but the audio thread: drops undelivered sets and requests too (e.g. on
+    /// re-activation).
     pub fn clear(&self) {
+        while self.requests.pop().is_some() {}
         self.collect();
         while let Some(set) = self.ready.pop() {
             drop(set);
@@ -349,5 +388,43 @@ impl EngineSlot {
             }
         }
         events
+    }
+}
+
+/// The plugin's builder thread: serves its [`Mailbox`] every [`BUILDER_POLL_MS`] until
+/// dropped (which stops and joins it, then drops whatever is left in the mailbox).
+pub struct Builder {
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    handle: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Builder {
+    /// Starts the thread. Allocates: main thread only.
+    pub fn start(mailbox: Arc<Mailbox>) -> std::io::Result<Builder> {
+        use std::sync::atomic::{AtomicBool, Ordering};
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = std::thread::Builder::new()
+            .name("voicecoil-builder".into())
+            .spawn(move || {
+                while !flag.load(Ordering::Acquire) {
+                    mailbox.serve();
+                    std::thread::sleep(std::time::Duration::from_millis(BUILDER_POLL_MS));
+                }
+                mailbox.clear();
+            })?;
+        Ok(Builder {
+            stop,
+            handle: Some(handle),
+        })
+    }
+}
+
+impl Drop for Builder {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Release);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
     }
 }

@@ -235,12 +235,13 @@ fn state_round_trips_and_corrupt_state_falls_back_to_defaults() {
     assert!(max_rel_diff(&out[0], &expect) < 1e-6);
 }
 
-/// Isolated distortion = full model − linear model, sample by sample.
+/// Isolated distortion = full model − linear model, sample by sample (after the linear
+/// model's settle, 2 × `LINEAR_SETTLE_MS`, since `dist_only` is switched on by an event).
 #[test]
 fn distortion_output_is_full_minus_linear_model() {
     require_bundle!();
     let sample_rate_hz = 48_000.0;
-    let n = 9600;
+    let n = 24_000;
     let input = vec![tone(sample_rate_hz, n, &[(45.0, 1.0)]); 2];
     let mut active = Host::load().activate(sample_rate_hz, 512, 2);
     let ev = host_changes(&[Change::new(0, "dist_only", 1.0)]);
@@ -268,9 +269,13 @@ fn distortion_output_is_full_minus_linear_model() {
         .map(|(a, f): (&f32, &voicecoil::engine::Frame)| (f64::from(*a) - f.pressure) as f32)
         .collect();
     let scale = full.iter().fold(0.0f32, |m, x| m.max(x.abs()));
-    let err = out[0]
+    // The switch at sample 0 starts the linear model with a fade: compare after twice its
+    // settle time (the stated settle is to 1e-3; this comparison is to 1e-5).
+    let settle =
+        (2.0 * voicecoil_plugin::channel::LINEAR_SETTLE_MS * 1e-3 * sample_rate_hz) as usize;
+    let err = out[0][settle..]
         .iter()
-        .zip(&expect)
+        .zip(&expect[settle..])
         .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()))
         / scale;
     assert!(
