@@ -7,7 +7,9 @@
 //! either on resets the linear model to rest and fades its contribution in over
 //! [`LINEAR_FADE_MS`]; after [`LINEAR_SETTLE_MS`] the distortion output is full − linear as if
 //! the linear model had always run (its start-from-rest transient has decayed). With both
-//! off and no fade running, the output is exactly the full model's selected signal.
+//! off and no fade running, the output is exactly the full model's selected signal. Level
+//! matching holds its gain at 1 for the linear model's first [`LINEAR_SETTLE_MS`], then
+//! follows with its averaging time.
 //! Every mode change (signal, dist_only, level_match) is a crossfade, never a jump.
 
 use crate::ramp::Ramp;
@@ -112,6 +114,11 @@ pub struct ChannelEngine {
     linear_in_w: Ramp,
     /// The linear model's (faded-in) input.
     linear_in: Vec<f32>,
+    /// Samples the linear model has run since its start from rest (saturating).
+    linear_age: u32,
+    /// [`LINEAR_SETTLE_MS`] in samples: until then level matching holds the gain at 1
+    /// (the linear model's start-up transient is not taken for its level).
+    settle_samples: u32,
 }
 
 /// Raised-cosine shape of a 0..1 ramp value.
@@ -161,6 +168,8 @@ impl ChannelEngine {
             outputs: [false; 3],
             linear_in_w: Ramp::new(1.0, samples(START_RAMP_MS)),
             linear_in: vec![0.0; block],
+            linear_age: 0,
+            settle_samples: samples(LINEAR_SETTLE_MS),
         };
         ch.snap_mode(mode);
         Ok(ch)
@@ -221,6 +230,7 @@ impl ChannelEngine {
         self.match_w.snap(l);
         self.linear_running = d > 0.0 || l > 0.0;
         self.linear_in_w.snap(1.0);
+        self.linear_age = self.settle_samples;
         self.ms_linear = self.ms_main;
         self.update_outputs();
     }
@@ -254,6 +264,7 @@ impl ChannelEngine {
             self.linear_running = true;
             self.linear_in_w.snap(0.0);
             self.linear_in_w.set_target(1.0);
+            self.linear_age = 0;
         } else if !needed {
             self.linear_running = false;
         }
@@ -326,7 +337,12 @@ impl ChannelEngine {
                 self.ms_main += self.level_alpha * (y_main * y_main - self.ms_main);
                 let y = if self.linear_running {
                     let y_lin = Self::mix(self.signal, &w, fading, &self.linear_frames[k]);
-                    self.ms_linear += self.level_alpha * (y_lin * y_lin - self.ms_linear);
+                    if self.linear_age < self.settle_samples {
+                        self.linear_age += 1;
+                        self.ms_linear = self.ms_main;
+                    } else {
+                        self.ms_linear += self.level_alpha * (y_lin * y_lin - self.ms_linear);
+                    }
                     let d = self.dist_w.next_value();
                     let l = self.match_w.next_value();
                     let g = ((self.ms_linear + 1e-20) / (self.ms_main + 1e-20))
