@@ -14,4 +14,5 @@ pub mod live;
 pub mod measurement;
 pub mod model;
 pub mod report;
+pub mod small_signal;
 pub mod stimulus;

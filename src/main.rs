@@ -35,6 +35,8 @@ enum Command {
     Diagnose(cli::diagnose::DiagnoseArgs),
     /// The whole story on synthetic data: compare, diagnose, add, fit, the error falling.
     Demo(cli::demo::DemoArgs),
+    /// Fit the linear, L2R2 and creep parameters to a measured small-signal set (npz or LPM).
+    SmallSignal(cli::small_signal::SmallSignalArgs),
     /// Play a stimulus or a WAV through a preset live on an audio device (feature `live`).
     #[cfg(feature = "live")]
     Play(voicecoil::live::PlayArgs),
@@ -52,6 +54,7 @@ fn main() {
         Command::Fit(a) => cli::fit::run(a),
         Command::Diagnose(a) => cli::diagnose::run(a),
         Command::Demo(a) => cli::demo::run(a),
+        Command::SmallSignal(a) => cli::small_signal::run(a),
         #[cfg(feature = "live")]
         Command::Play(a) => voicecoil::live::run(a),
     };

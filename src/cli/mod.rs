@@ -10,4 +10,5 @@ pub mod render;
 pub mod amplitude;
 pub mod limits;
 pub mod report;
+pub mod small_signal;
 pub mod sweep;

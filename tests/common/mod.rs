@@ -237,3 +237,50 @@ c_tm_j_per_k = 300.0
         toml_list(&iv)
     )
 }
+
+/// Small-signal transfer functions measured on the engine: a multitone of `amplitude_v` per
+/// tone (integer-Hz tones, phases 0.7·j²) at 48 kHz, 2 s to settle, then one 1 s block, one
+/// DFT bin per tone. Returns per tone `[U/I (Ω), X/U (m/V), V/U ((m/s)/V)]`.
+pub fn engine_transfers(
+    s: &Speaker,
+    strengths: Strengths,
+    tones_hz: &[f64],
+    amplitude_v: f64,
+) -> Vec<[num_complex::Complex64; 3]> {
+    use std::f64::consts::PI;
+    const FS: f64 = 48_000.0;
+    let (n_settle, n_block) = (2 * FS as usize, FS as usize);
+    let volts: Vec<f32> = (0..n_settle + n_block)
+        .map(|k| {
+            let t = k as f64 / FS;
+            tones_hz
+                .iter()
+                .enumerate()
+                .map(|(j, f)| amplitude_v * (2.0 * PI * f * t + 0.7 * (j * j) as f64).sin())
+                .sum::<f64>() as f32
+        })
+        .collect();
+    let cfg = voicecoil::engine::ProcessorConfig::new(FS);
+    let frames = voicecoil::engine::render_offline(s, &cfg, strengths, &volts).unwrap();
+    let seg = n_settle..n_settle + n_block;
+    let u: Vec<f64> = volts[seg.clone()].iter().map(|v| *v as f64).collect();
+    let channel = |get: fn(&voicecoil::engine::Frame) -> f64| -> Vec<f64> {
+        frames[seg.clone()].iter().map(get).collect()
+    };
+    let (i, x, v) = (
+        channel(|f| f.current),
+        channel(|f| f.displacement),
+        channel(|f| f.velocity),
+    );
+    tones_hz
+        .iter()
+        .map(|&f| {
+            let bu = tone(&u, f, FS);
+            [
+                bu / tone(&i, f, FS),
+                tone(&x, f, FS) / bu,
+                tone(&v, f, FS) / bu,
+            ]
+        })
+        .collect()
+}
