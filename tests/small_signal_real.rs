@@ -464,3 +464,37 @@ fn importer_errors_name_file_and_field() {
     assert!(e.contains("missing"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `voicecoil small-signal` prints every variant and writes a fragment the preset loader
+/// accepts (with a name and a thermal section added), for both real sets.
+#[test]
+fn cli_prints_the_variants_and_writes_a_fragment() {
+    let dir = std::env::temp_dir().join(format!("vc_smallsig_cli_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (flag, path) in [("--npz", novak_path()), ("--lpm-dir", peerless_dir())] {
+        let out = dir.join("fragment.toml");
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_voicecoil"))
+            .args(["small-signal", flag])
+            .arg(&path)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&run.stdout);
+        assert!(
+            run.status.success(),
+            "{stdout}{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        for v in ["Le+L2R2+creep", "Kms", "|Z|", "λ creep"] {
+            assert!(stdout.contains(v), "missing `{v}` in\n{stdout}");
+        }
+        let text = format!(
+            "name = \"x\"\n{}\n[thermal]\nr_tv_k_per_w = 5\nc_tv_j_per_k = 4\nr_tm_k_per_w = 1\nc_tm_j_per_k = 300\n",
+            std::fs::read_to_string(&out).unwrap().replace("[driver]", "[driver]\nsd_cm2 = 50")
+        );
+        let spk = Speaker::from_preset_str(&text, "fragment").unwrap();
+        assert!(spk.creep.is_some() && spk.has_l2r2());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

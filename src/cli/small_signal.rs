@@ -68,6 +68,9 @@ fn error_label(e: &BandError) -> String {
 
 fn print_tables(data: &SmallSignalData, fits: &[Fitted], reference: Option<&KlippelTs>) {
     println!("source: {}", data.source);
+    println!(
+        "(± = standard error from the fit's Jacobian, a lower bound; Kms with creep = locked)"
+    );
     let mut head = format!("{:<10} {:<5}", "parameter", "unit");
     for f in fits {
         head += &format!(" {:>20}", f.variant.label());

@@ -522,3 +522,66 @@ pub fn fit_all(
     }
     Ok(out)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::small_signal::data::Transfer;
+
+    /// Noise-free data from a known model with L2R2 and creep: the full variant recovers every
+    /// parameter within 0.1 % from the data-derived start.
+    #[test]
+    fn noise_free_round_trip_recovers_the_parameters() {
+        let mut truth = ParamSet {
+            model: LinearModel {
+                re_ohm: 5.2,
+                le_h: 0.25e-3,
+                l2_h: 0.35e-3,
+                r2_ohm: 3.5,
+                bl_n_per_a: 10.9,
+                mms_kg: 11.4e-3,
+                kms_n_per_m: 12.0e3,
+                rms_kg_per_s: 1.6,
+                creep: Vec::new(),
+                sd_m2: 0.0,
+                enclosure: crate::model::Enclosure::InfiniteBaffle,
+            },
+            lambda: 0.2,
+        };
+        truth.sync_creep();
+        let f_hz: Vec<f64> = (0..400)
+            .map(|k| 10.0 * 1000f64.powf(k as f64 / 399.0))
+            .collect();
+        let transfer = |kind: TransferKind| Transfer {
+            kind,
+            f_hz: f_hz.clone(),
+            value: f_hz
+                .iter()
+                .map(|f| kind.of(&truth.model.response(*f)))
+                .collect(),
+            has_phase: true,
+        };
+        let data = SmallSignalData {
+            source: "synthetic".into(),
+            transfers: vec![
+                transfer(TransferKind::Impedance),
+                transfer(TransferKind::VelocityPerVolt),
+            ],
+            sd_m2: None,
+        };
+        let opts = SmallSignalFitOptions {
+            bands: FitBands {
+                impedance_hz: (10.0, 10_000.0),
+                motion_hz: (10.0, 1000.0),
+            },
+            max_evaluations: 800,
+        };
+        let fits = fit_all(&data, &opts).unwrap();
+        let full = &fits[2];
+        for &(p, v, _) in &full.params {
+            let want = truth.get(p);
+            assert!((v / want - 1.0).abs() < 1e-3, "{:?}: {v:e} vs {want:e}", p);
+        }
+        assert!(full.errors.iter().all(|e| e.rms_magnitude_pct < 1e-3));
+    }
+}

@@ -215,3 +215,72 @@ impl LinearModel {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn driver() -> LinearModel {
+        LinearModel {
+            re_ohm: 5.5,
+            le_h: 0.3e-3,
+            l2_h: 0.4e-3,
+            r2_ohm: 3.0,
+            bl_n_per_a: 10.6,
+            mms_kg: 11.3e-3,
+            kms_n_per_m: 10.7e3,
+            rms_kg_per_s: 2.6,
+            creep: Vec::new(),
+            sd_m2: 0.02,
+            enclosure: Enclosure::InfiniteBaffle,
+        }
+    }
+
+    #[test]
+    fn impedance_peak_is_re_plus_bl_squared_over_rms_at_fs() {
+        // Without inductance, Z(fs) = Re + Bl²/Rms exactly (Zm = Rms at fs).
+        let mut m = driver();
+        m.le_h = 0.0;
+        m.l2_h = 0.0;
+        let z = m.response(m.fs_hz()).impedance_ohm;
+        let want = m.re_ohm + m.bl_n_per_a.powi(2) / m.rms_kg_per_s;
+        assert!((z - want).norm() < 1e-9 * want, "{z} vs {want}");
+        // Far below fs the displacement per volt tends to Bl/(Re·Kms).
+        let x = m.response(0.01).displacement_per_volt;
+        let lim = m.bl_n_per_a / (m.re_ohm * m.kms_n_per_m);
+        assert!((x.norm() / lim - 1.0).abs() < 1e-4, "{x} vs {lim}");
+    }
+
+    #[test]
+    fn creep_adds_its_compliance_at_dc_and_locks_at_high_frequency() {
+        let m = LinearModel {
+            creep: knudsen_jensen_creep(0.1, 10.7e3, 155.0),
+            ..driver()
+        };
+        let k_dc = m.stiffness(C64::new(0.0, 2.0 * PI * 1e-5));
+        // Three elements of λ·Cms each: compliance (1 + 3λ)/Kms at DC.
+        assert!((k_dc.re * 1.3 / 10.7e3 - 1.0).abs() < 1e-4, "{k_dc}");
+        let k_hf = m.stiffness(C64::new(0.0, 2.0 * PI * 1e5));
+        assert!((k_hf.re / 10.7e3 - 1.0).abs() < 1e-3, "{k_hf}");
+        // Lossy: the stiffness has a positive imaginary part (a dashpot) in between.
+        assert!(m.stiffness(C64::new(0.0, 2.0 * PI * 20.0)).im > 0.0);
+    }
+
+    #[test]
+    fn sealed_box_raises_the_resonance_by_the_air_spring() {
+        let mut m = driver();
+        let c = Chamber {
+            volume_m3: 0.01,
+            leak_r_al: None,
+            absorption_r_ab: 0.0,
+        };
+        let k_air = m.sd_m2 * m.sd_m2 / c.compliance_m3_per_pa();
+        m.enclosure = Enclosure::Sealed(c);
+        m.le_h = 0.0;
+        m.l2_h = 0.0;
+        let fc = ((m.kms_n_per_m + k_air) / m.mms_kg).sqrt() / (2.0 * PI);
+        // At fc the mechanical reactance vanishes: Z is real and maximal.
+        let z = m.response(fc).impedance_ohm;
+        assert!(z.im.abs() < 1e-6 * z.re, "{z}");
+    }
+}
