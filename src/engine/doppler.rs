@@ -37,23 +37,23 @@ impl DelayLine {
     }
 
     /// Appends the newest sample.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, v: f64) {
         self.newest = (self.newest + 1) & self.mask;
         self.buf[self.newest] = v;
     }
 
     /// The signal `delay` samples before the newest one (clamped to `[1, max_delay]`).
-    #[inline]
+    #[inline(always)]
     pub fn read(&self, delay: f64) -> f64 {
         let d = if delay.is_finite() {
             delay.clamp(1.0, self.max_delay())
         } else {
             1.0
         };
-        let k = d.floor();
-        let f = d - k;
-        let k = k as usize;
+        // SAFETY: 1 ≤ d ≤ max_delay (finite, far inside i32), so truncation is the floor.
+        let k = unsafe { d.to_int_unchecked::<i32>() } as usize;
+        let f = d - k as f64;
         let at = |n: usize| self.buf[(self.newest + self.buf.len() - n) & self.mask];
         // Samples at delays k−1, k, k+1, k+2 ↔ positions −1, 0, 1, 2; evaluate at f.
         let (ym1, y0, y1, y2) = (at(k - 1), at(k), at(k + 1), at(k + 2));

@@ -245,7 +245,7 @@ fn blend(value: f64, slope: f64, rest: f64, s: f64) -> (f64, f64) {
 ///
 /// Pure and allocation-free; a non-finite input yields a non-finite output that the caller's
 /// guard catches.
-#[inline]
+#[inline(always)]
 pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64) {
     use idx::*;
     let (x, v, i, i2) = (z[X], z[V], z[I], z[I2]);

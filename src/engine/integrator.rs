@@ -6,7 +6,7 @@
 
 use super::dynamics::{derivative, Controls, Plant, State, N_STATE};
 
-#[inline]
+#[inline(always)]
 fn axpy(z: &State, h: f64, k: &State) -> State {
     let mut out = *z;
     for n in 0..N_STATE {
@@ -17,7 +17,7 @@ fn axpy(z: &State, h: f64, k: &State) -> State {
 
 /// One RK4 step of length `h_s` from state `z` at time t, with the voltage at t, t + h/2 and
 /// t + h. Returns the new state and dq/dt at time t (from the first stage).
-#[inline]
+#[inline(always)]
 pub fn rk4_step(
     plant: &Plant,
     controls: &Controls,

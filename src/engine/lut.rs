@@ -14,6 +14,15 @@ use crate::model::Curve;
 /// Number of grid intervals.
 pub const LUT_INTERVALS: usize = 1024;
 
+/// The cubic of every curve on one grid interval, in the local coordinate `t ∈ [0, 1]`:
+/// value `a0 + t·(a1 + t·(a2 + t·a3))`, slope per metre `b0 + t·(b1 + t·b2)`. Stored
+/// coefficient-major (`value[n][j]` = a_n of curve j), so all curves evaluate side by side.
+#[derive(Clone, Copy, Debug)]
+struct Cell<const C: usize> {
+    value: [[f64; C]; 4],
+    slope: [[f64; C]; 3],
+}
+
 /// `C` curves on one grid.
 #[derive(Clone, Debug)]
 pub struct Lut<const C: usize> {
@@ -21,10 +30,8 @@ pub struct Lut<const C: usize> {
     x1: f64,
     h: f64,
     inv_h: f64,
-    /// Values at the knots.
-    ys: Vec<[f64; C]>,
-    /// Slopes × h at the knots.
-    ms: Vec<[f64; C]>,
+    /// The Hermite cubic of each interval (knot values and slopes of the exact curves).
+    cells: Box<[Cell<C>; LUT_INTERVALS]>,
     curves: Vec<Curve>,
 }
 
@@ -45,29 +52,58 @@ impl<const C: usize> Lut<C> {
             hi = 0.02;
         }
         let h = (hi - lo) / LUT_INTERVALS as f64;
-        let mut ys = vec![[0.0; C]; LUT_INTERVALS + 1];
-        let mut ms = vec![[0.0; C]; LUT_INTERVALS + 1];
-        for k in 0..=LUT_INTERVALS {
-            let x = lo + h * k as f64;
-            for (j, c) in curves.iter().enumerate() {
-                let (v, s) = c.eval(x);
-                ys[k][j] = v;
-                ms[k][j] = s * h;
-            }
-        }
+        let inv_h = 1.0 / h;
+        // Knot values y and slopes × h (m), then the Hermite cubic of each interval:
+        // a0 = y0, a1 = m0, a2 = 3(y1 − y0) − 2m0 − m1, a3 = 2(y0 − y1) + m0 + m1.
+        let knots: Vec<[(f64, f64); C]> = (0..=LUT_INTERVALS)
+            .map(|k| {
+                let x = lo + h * k as f64;
+                curves.map(|c| {
+                    let (v, s) = c.eval(x);
+                    (v, s * h)
+                })
+            })
+            .collect();
+        let cells: Vec<Cell<C>> = (0..LUT_INTERVALS)
+            .map(|k| {
+                let mut cell = Cell {
+                    value: [[0.0; C]; 4],
+                    slope: [[0.0; C]; 3],
+                };
+                for (j, (&(y0, m0), &(y1, m1))) in knots[k].iter().zip(&knots[k + 1]).enumerate() {
+                    let a = [
+                        y0,
+                        m0,
+                        3.0 * (y1 - y0) - 2.0 * m0 - m1,
+                        2.0 * (y0 - y1) + m0 + m1,
+                    ];
+                    let b = [a[1] * inv_h, 2.0 * a[2] * inv_h, 3.0 * a[3] * inv_h];
+                    for (row, an) in cell.value.iter_mut().zip(a) {
+                        row[j] = an;
+                    }
+                    for (row, bn) in cell.slope.iter_mut().zip(b) {
+                        row[j] = bn;
+                    }
+                }
+                cell
+            })
+            .collect();
+        let cells: Box<[Cell<C>; LUT_INTERVALS]> = cells
+            .into_boxed_slice()
+            .try_into()
+            .unwrap_or_else(|_| unreachable!("exactly LUT_INTERVALS cells"));
         Lut {
             x0: lo,
             x1: hi,
             h,
-            inv_h: 1.0 / h,
-            ys,
-            ms,
+            inv_h,
+            cells,
             curves: curves.iter().map(|c| (*c).clone()).collect(),
         }
     }
 
     /// Values and slopes (unit per metre) of every curve at `x_m`.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, x_m: f64) -> ([f64; C], [f64; C]) {
         let mut v = [0.0; C];
         let mut d = [0.0; C];
@@ -79,20 +115,16 @@ impl<const C: usize> Lut<C> {
             return (v, d);
         }
         let u = (x_m - self.x0) * self.inv_h;
-        let k = (u as usize).min(LUT_INTERVALS - 1);
+        // SAFETY: x0 ≤ x_m ≤ x1 (checked above, NaN excluded), so 0 ≤ u ≤ LUT_INTERVALS
+        // (+ rounding), finite and far inside i32.
+        let k = (unsafe { u.to_int_unchecked::<i32>() } as usize).min(LUT_INTERVALS - 1);
         let t = u - k as f64;
-        let (t2, t3) = (t * t, t * t * t);
-        let h00 = 2.0 * t3 - 3.0 * t2 + 1.0;
-        let h10 = t3 - 2.0 * t2 + t;
-        let h01 = 3.0 * t2 - 2.0 * t3;
-        let h11 = t3 - t2;
-        let d00 = 6.0 * (t2 - t);
-        let d10 = 3.0 * t2 - 4.0 * t + 1.0;
-        let d11 = 3.0 * t2 - 2.0 * t;
-        let (y0, y1, m0, m1) = (&self.ys[k], &self.ys[k + 1], &self.ms[k], &self.ms[k + 1]);
+        let cell = &self.cells[k];
+        let [a0, a1, a2, a3] = &cell.value;
+        let [b0, b1, b2] = &cell.slope;
         for j in 0..C {
-            v[j] = h00 * y0[j] + h10 * m0[j] + h01 * y1[j] + h11 * m1[j];
-            d[j] = (d00 * (y0[j] - y1[j]) + d10 * m0[j] + d11 * m1[j]) * self.inv_h;
+            v[j] = a0[j] + t * (a1[j] + t * (a2[j] + t * a3[j]));
+            d[j] = b0[j] + t * (b1[j] + t * b2[j]);
         }
         (v, d)
     }

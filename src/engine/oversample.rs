@@ -6,9 +6,13 @@
 //!   stopband from 0.6·fs, 100 dB. Delay: [`UP_TAPS_PER_PHASE`]/2 host samples.
 //! - [`Decimator`]: internal rate `M·fs` → host rate, several channels at once. Passband to
 //!   0.4·fs, stopband from 0.5·fs (so nothing above the host Nyquist folds back below it),
-//!   100 dB. Delay: [`DOWN_TAPS_PER_PHASE`]/2 host samples.
+//!   100 dB. Delay: [`DOWN_TAPS_PER_PHASE`]/2 host samples. At factor 1 (no rate change, so
+//!   nothing to stop) it is a pure delay of the same length.
 //!
-//! Both are block-size invariant and never allocate after construction.
+//! Both are block-size invariant and never allocate after construction. The kernels are written
+//! so that every output is one fixed sequence of operations; on CPUs with AVX2 the same
+//! sequence runs four channels or phases per instruction (bit-identical results; the
+//! processor dispatches once per block, see `Processor::process`).
 
 /// Taps per polyphase branch of the upsampler (even: integer host-sample delay).
 pub const UP_TAPS_PER_PHASE: usize = 32;
@@ -68,8 +72,9 @@ pub fn kaiser_lowpass(taps: usize, cutoff: f64, attenuation_db: f64, gain: f64) 
 #[derive(Clone, Debug)]
 pub struct Upsampler {
     ratio: usize,
-    /// `phases[j][k]` = h[j + k·ratio], padded to `UP_TAPS_PER_PHASE + 1`.
-    phases: Vec<f64>,
+    /// `coeffs[k·ratio + j]` = h[k·ratio + j]: the taps of every phase for history sample `k`
+    /// side by side (padded to `ratio·UP_WINDOW`), so one history sample feeds all phases.
+    coeffs: Vec<f64>,
     /// Input history, doubled so a contiguous window always exists.
     history: Vec<f64>,
     pos: usize,
@@ -77,23 +82,68 @@ pub struct Upsampler {
 
 const UP_WINDOW: usize = UP_TAPS_PER_PHASE + 1;
 
+/// All phases of the upsampler for one input window (newest sample first): two interleaved
+/// partial sums per phase (even and odd history samples), summed at the end.
+#[inline(always)]
+fn up_kernel<const R: usize>(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+    let mut even = [0.0; R];
+    let mut odd = [0.0; R];
+    let pairs = UP_WINDOW / 2;
+    let (coeffs, window) = (&coeffs[..R * UP_WINDOW], &window[..UP_WINDOW]);
+    for k in 0..pairs {
+        let (x0, x1) = (window[2 * k], window[2 * k + 1]);
+        let c0 = &coeffs[2 * k * R..2 * k * R + R];
+        let c1 = &coeffs[(2 * k + 1) * R..(2 * k + 1) * R + R];
+        for j in 0..R {
+            even[j] += c0[j] * x0;
+            odd[j] += c1[j] * x1;
+        }
+    }
+    if UP_WINDOW % 2 == 1 {
+        let x = window[UP_WINDOW - 1];
+        let c = &coeffs[(UP_WINDOW - 1) * R..UP_WINDOW * R];
+        for j in 0..R {
+            even[j] += c[j] * x;
+        }
+    }
+    for (j, o) in out.iter_mut().take(R).enumerate() {
+        *o = even[j] + odd[j];
+    }
+}
+
+/// [`up_kernel`] for a ratio only known at run time (large ratios).
+#[inline(always)]
+fn up_kernel_any(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+    let out = &mut out[..ratio];
+    out.iter_mut().for_each(|o| *o = 0.0);
+    for (k, x) in window.iter().take(UP_WINDOW).enumerate() {
+        let c = &coeffs[k * ratio..(k + 1) * ratio];
+        for (o, h) in out.iter_mut().zip(c) {
+            *o += h * x;
+        }
+    }
+}
+
+#[inline(always)]
+fn up_dispatch(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+    match ratio {
+        2 => up_kernel::<2>(coeffs, window, out),
+        4 => up_kernel::<4>(coeffs, window, out),
+        8 => up_kernel::<8>(coeffs, window, out),
+        16 => up_kernel::<16>(coeffs, window, out),
+        _ => up_kernel_any(ratio, coeffs, window, out),
+    }
+}
+
 impl Upsampler {
     /// A new upsampler by `ratio` (≥ 1). Allocates.
     pub fn new(ratio: usize) -> Upsampler {
         let taps = ratio * UP_TAPS_PER_PHASE + 1;
-        let h = kaiser_lowpass(taps, 0.5 / ratio as f64, ATTENUATION_DB, ratio as f64);
-        let mut phases = vec![0.0; ratio * UP_WINDOW];
-        for j in 0..ratio {
-            for k in 0..UP_WINDOW {
-                let n = j + k * ratio;
-                if n < taps {
-                    phases[j * UP_WINDOW + k] = h[n];
-                }
-            }
-        }
+        let mut coeffs = kaiser_lowpass(taps, 0.5 / ratio as f64, ATTENUATION_DB, ratio as f64);
+        coeffs.resize(ratio * UP_WINDOW, 0.0);
         Upsampler {
             ratio,
-            phases,
+            coeffs,
             history: vec![0.0; 2 * UP_WINDOW],
             pos: 0,
         }
@@ -107,7 +157,7 @@ impl Upsampler {
 
     /// Pushes one host sample and writes `ratio` interpolated samples into `out`
     /// (`out.len() >= ratio`). Never allocates.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, sample: f64, out: &mut [f64]) {
         // Newest sample at history[pos] and history[pos + W]; window = history[pos..pos+W],
         // ordered newest first.
@@ -119,44 +169,95 @@ impl Upsampler {
         self.history[self.pos] = sample;
         self.history[self.pos + UP_WINDOW] = sample;
         let window = &self.history[self.pos..self.pos + UP_WINDOW];
-        for (j, o) in out.iter_mut().take(self.ratio).enumerate() {
-            let taps = &self.phases[j * UP_WINDOW..(j + 1) * UP_WINDOW];
-            *o = dot(taps, window);
-        }
+        up_dispatch(self.ratio, &self.coeffs, window, out);
     }
-}
-
-/// Dot product with four independent partial sums (breaks the add-latency chain; the order
-/// of summation is fixed, so the result does not depend on block size).
-#[inline]
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let n = a.len().min(b.len());
-    let (a, b) = (&a[..n], &b[..n]);
-    let mut acc = [0.0; 4];
-    let chunks = n / 4;
-    for k in 0..chunks {
-        for l in 0..4 {
-            acc[l] += a[4 * k + l] * b[4 * k + l];
-        }
-    }
-    let mut tail = 0.0;
-    for k in 4 * chunks..n {
-        tail += a[k] * b[k];
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
 }
 
 /// Number of channels the decimator filters together.
 pub const DECIMATED_CHANNELS: usize = 4;
 
-/// Internal rate → host rate for [`DECIMATED_CHANNELS`] channels at once.
+/// A frame of the decimated channels.
+type Channels = [f64; DECIMATED_CHANNELS];
+
+/// Internal rate → host rate for [`DECIMATED_CHANNELS`] channels at once. The filter is
+/// symmetric, so each output folds the window: `Σ h[k]·(f[k] + f[L−1−k]) + h[P]·f[P]`.
+/// At factor 1 there is no rate change and nothing to remove, so the decimator is a pure
+/// delay of the same length (`DOWN_TAPS_PER_PHASE/2` samples).
 #[derive(Clone, Debug)]
 pub struct Decimator {
-    taps: Vec<f64>,
+    /// h[0..=P] of the symmetric filter of length L = 2P + 1.
+    half_taps: Vec<f64>,
     len: usize,
     /// History of frames, doubled (newest first from `pos`).
-    history: Vec<[f64; DECIMATED_CHANNELS]>,
+    history: Vec<Channels>,
     pos: usize,
+    bypass: bool,
+}
+
+/// The window split for folding: `(h[0..P], f[0..P], f[P+1..L] reversed order source,
+/// f[P])`, so that tap `k` pairs `f[k]` with `f[L−1−k]`.
+#[inline(always)]
+fn fold_parts<'a>(
+    half_taps: &'a [f64],
+    window: &'a [Channels],
+) -> (&'a [f64], &'a [Channels], &'a [Channels], f64, &'a Channels) {
+    let centre = half_taps.len() - 1;
+    let (head, rest) = window[..2 * centre + 1].split_at(centre);
+    let (mid, tail) = rest.split_at(1);
+    (&half_taps[..centre], head, tail, half_taps[centre], &mid[0])
+}
+
+/// Four interleaved partial sums per channel (tap pairs k mod 4), in a fixed order.
+#[inline(always)]
+fn dec_kernel(half_taps: &[f64], window: &[Channels]) -> Channels {
+    let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
+    let mut acc = [[0.0; DECIMATED_CHANNELS]; 4];
+    let quads = h
+        .chunks_exact(4)
+        .zip(head.chunks_exact(4))
+        .zip(tail.rchunks_exact(4));
+    for ((hq, fq), gq) in quads {
+        for l in 0..4 {
+            let (f0, f1) = (&fq[l], &gq[3 - l]);
+            for c in 0..DECIMATED_CHANNELS {
+                acc[l][c] += hq[l] * (f0[c] + f1[c]);
+            }
+        }
+    }
+    let done = h.len() / 4 * 4;
+    for k in done..h.len() {
+        let (f0, f1) = (&head[k], &tail[tail.len() - 1 - k]);
+        for c in 0..DECIMATED_CHANNELS {
+            acc[0][c] += h[k] * (f0[c] + f1[c]);
+        }
+    }
+    let mut out = [0.0; DECIMATED_CHANNELS];
+    for c in 0..DECIMATED_CHANNELS {
+        out[c] = ((acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c])) + h_mid * f_mid[c];
+    }
+    out
+}
+
+/// One channel of [`dec_kernel`], the same operations in the same order.
+#[inline(always)]
+fn dec_kernel_one(half_taps: &[f64], window: &[Channels], c: usize) -> f64 {
+    let c = c.min(DECIMATED_CHANNELS - 1);
+    let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
+    let mut acc = [0.0; 4];
+    let quads = h
+        .chunks_exact(4)
+        .zip(head.chunks_exact(4))
+        .zip(tail.rchunks_exact(4));
+    for ((hq, fq), gq) in quads {
+        for l in 0..4 {
+            acc[l] += hq[l] * (fq[l][c] + gq[3 - l][c]);
+        }
+    }
+    let done = h.len() / 4 * 4;
+    for k in done..h.len() {
+        acc[0] += h[k] * (head[k][c] + tail[tail.len() - 1 - k][c]);
+    }
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + h_mid * f_mid[c]
 }
 
 impl Decimator {
@@ -165,10 +266,11 @@ impl Decimator {
         let len = factor * DOWN_TAPS_PER_PHASE + 1;
         let taps = kaiser_lowpass(len, 0.45 / factor as f64, ATTENUATION_DB, 1.0);
         Decimator {
-            taps,
+            half_taps: taps[..=len / 2].to_vec(),
             len,
             history: vec![[0.0; DECIMATED_CHANNELS]; 2 * len],
             pos: 0,
+            bypass: factor == 1,
         }
     }
 
@@ -182,7 +284,7 @@ impl Decimator {
 
     /// Pushes one internal-rate frame. Never allocates.
     #[inline]
-    pub fn push(&mut self, frame: [f64; DECIMATED_CHANNELS]) {
+    pub fn push(&mut self, frame: Channels) {
         self.pos = if self.pos == 0 {
             self.len - 1
         } else {
@@ -194,59 +296,31 @@ impl Decimator {
 
     /// The filtered value at the newest pushed frame. Never allocates.
     #[inline]
-    pub fn output(&self) -> [f64; DECIMATED_CHANNELS] {
+    pub fn output(&self) -> Channels {
         self.output_masked([true; DECIMATED_CHANNELS])
     }
 
     /// Like [`Decimator::output`], computing only the channels whose `mask` entry is true
     /// (the others are 0). Never allocates.
-    #[inline]
-    pub fn output_masked(&self, mask: [bool; DECIMATED_CHANNELS]) -> [f64; DECIMATED_CHANNELS] {
-        if mask.iter().filter(|m| **m).count() == 1 {
-            let c = mask.iter().position(|m| *m).unwrap_or(0);
-            let mut acc = [0.0; DECIMATED_CHANNELS];
-            let window = &self.history[self.pos..self.pos + self.len];
-            let mut sums = [0.0; 4];
-            let mut k = 0;
-            while k + 4 <= self.len {
-                for l in 0..4 {
-                    sums[l] += self.taps[k + l] * window[k + l][c];
-                }
-                k += 4;
-            }
-            let mut tail = 0.0;
-            while k < self.len {
-                tail += self.taps[k] * window[k][c];
-                k += 1;
-            }
-            acc[c] = (sums[0] + sums[1]) + (sums[2] + sums[3]) + tail;
-            return acc;
-        }
+    #[inline(always)]
+    pub fn output_masked(&self, mask: [bool; DECIMATED_CHANNELS]) -> Channels {
         let window = &self.history[self.pos..self.pos + self.len];
-        // Two interleaved partial sums per channel: 12 independent add chains.
-        let mut even = [0.0; DECIMATED_CHANNELS];
-        let mut odd = [0.0; DECIMATED_CHANNELS];
-        let pairs = self.len / 2;
-        for k in 0..pairs {
-            let (h0, h1) = (self.taps[2 * k], self.taps[2 * k + 1]);
-            let (f0, f1) = (&window[2 * k], &window[2 * k + 1]);
-            for c in 0..DECIMATED_CHANNELS {
-                even[c] += h0 * f0[c];
-                odd[c] += h1 * f1[c];
+        let mut out = if self.bypass {
+            window[self.len / 2]
+        } else if mask.iter().filter(|m| **m).count() == 1 {
+            let c = mask.iter().position(|m| *m).unwrap_or(0);
+            let mut one = [0.0; DECIMATED_CHANNELS];
+            one[c] = dec_kernel_one(&self.half_taps, window, c);
+            one
+        } else {
+            dec_kernel(&self.half_taps, window)
+        };
+        for (o, m) in out.iter_mut().zip(mask) {
+            if !m {
+                *o = 0.0;
             }
         }
-        if self.len % 2 == 1 {
-            let h = self.taps[self.len - 1];
-            let f = &window[self.len - 1];
-            for c in 0..DECIMATED_CHANNELS {
-                even[c] += h * f[c];
-            }
-        }
-        let mut acc = [0.0; DECIMATED_CHANNELS];
-        for c in 0..DECIMATED_CHANNELS {
-            acc[c] = even[c] + odd[c];
-        }
-        acc
+        out
     }
 }
 
@@ -289,23 +363,58 @@ mod tests {
     }
 
     #[test]
+    fn folded_decimator_equals_the_direct_convolution() {
+        for m in [1usize, 2, 4] {
+            let len = m * DOWN_TAPS_PER_PHASE + 1;
+            let h = kaiser_lowpass(len, 0.45 / m as f64, ATTENUATION_DB, 1.0);
+            let mut dec = Decimator::new(m);
+            let signal = |n: usize, c: usize| ((n * 7 + c * 13) % 17) as f64 - 8.0 + 0.1 * c as f64;
+            let total = 3 * len;
+            for n in 0..total {
+                dec.push([signal(n, 0), signal(n, 1), signal(n, 2), signal(n, 3)]);
+            }
+            let full = dec.output();
+            let only_p = dec.output_masked([false, false, false, true]);
+            for (c, got) in full.iter().enumerate() {
+                let want = if m == 1 {
+                    signal(total - 1 - len / 2, c)
+                } else {
+                    (0..len)
+                        .map(|k| h[k] * signal(total - 1 - k, c))
+                        .sum::<f64>()
+                };
+                assert!((got - want).abs() < 1e-12, "m={m} c={c}: {got} vs {want}");
+            }
+            assert_eq!(
+                only_p[3], full[3],
+                "one channel equals the same channel of all four"
+            );
+            assert_eq!(only_p[0], 0.0);
+        }
+    }
+
+    #[test]
     fn upsampler_interpolates_a_sine_with_its_stated_delay() {
-        let ratio = 4;
-        let mut up = Upsampler::new(ratio);
-        let f = 0.05; // cycles per host sample
-        let mut out = vec![0.0; ratio];
-        let delay = (UP_TAPS_PER_PHASE / 2) as f64;
-        let mut worst: f64 = 0.0;
-        for n in 0..400 {
-            up.push((2.0 * std::f64::consts::PI * f * n as f64).sin(), &mut out);
-            if n > 100 {
-                for (j, v) in out.iter().enumerate() {
-                    let t = n as f64 + j as f64 / ratio as f64 - delay;
-                    let want = (2.0 * std::f64::consts::PI * f * t).sin();
-                    worst = worst.max((v - want).abs());
+        for ratio in [2usize, 4, 8, 32] {
+            let mut up = Upsampler::new(ratio);
+            let f = 0.05; // cycles per host sample
+            let mut out = vec![0.0; ratio];
+            let delay = (UP_TAPS_PER_PHASE / 2) as f64;
+            let mut worst: f64 = 0.0;
+            for n in 0..400 {
+                up.push((2.0 * std::f64::consts::PI * f * n as f64).sin(), &mut out);
+                if n > 100 {
+                    for (j, v) in out.iter().enumerate() {
+                        let t = n as f64 + j as f64 / ratio as f64 - delay;
+                        let want = (2.0 * std::f64::consts::PI * f * t).sin();
+                        worst = worst.max((v - want).abs());
+                    }
                 }
             }
+            assert!(
+                worst < 1e-4,
+                "ratio {ratio}: worst interpolation error {worst}"
+            );
         }
-        assert!(worst < 1e-4, "worst interpolation error {worst}");
     }
 }

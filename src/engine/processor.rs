@@ -204,14 +204,31 @@ pub struct Processor {
     strength: [Smoother; EFFECT_COUNT],
     shift: Smoother,
     controls: Controls,
-    /// A control target changed since the controls were last cooked.
-    dirty: bool,
+    /// Host samples for which the strengths and the shift still move (a ramp is under way, or
+    /// a target was set since the controls were last cooked); 0 = controls are still.
+    moving_samples: u32,
+    /// Ramp length of every smoother (host samples).
+    ramp_samples: u32,
     bl_range_m: (f64, f64),
     other_range_m: (f64, f64),
     range_m: (f64, f64),
     meter_state: MeterState,
     meters: Arc<Meters>,
     latency: usize,
+    /// The CPU runs the AVX2 variant of the per-sample loop.
+    avx2: bool,
+}
+
+/// Whether this CPU supports AVX2 (x86-64 only; detected once per processor).
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
 }
 
 fn intersect(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
@@ -306,13 +323,15 @@ impl Processor {
             strength: [Smoother::new(1.0, ramp); EFFECT_COUNT],
             shift: Smoother::new(0.0, ramp),
             controls,
-            dirty: false,
+            moving_samples: 0,
+            ramp_samples: ramp,
             bl_range_m,
             other_range_m,
             range_m: intersect(bl_range_m, other_range_m),
             meter_state: MeterState::new(fs),
             meters: Arc::new(Meters::default()),
             latency,
+            avx2: has_avx2(),
             plant,
         };
         p.recook();
@@ -351,8 +370,11 @@ impl Processor {
     /// Strength of one effect, clamped to `[0, 1]`; smoothed; NaN ignored.
     pub fn set_strength(&mut self, effect: Effect, strength: f64) {
         if !strength.is_nan() {
-            self.strength[effect.index()].set_target(strength.clamp(0.0, 1.0));
-            self.dirty = true;
+            let smoother = &mut self.strength[effect.index()];
+            let before = smoother.target();
+            smoother.set_target(strength.clamp(0.0, 1.0));
+            let changed = smoother.target() != before;
+            self.touch_controls(changed);
         }
     }
 
@@ -367,8 +389,10 @@ impl Processor {
     /// clamped to ±50 mm; smoothed; NaN ignored.
     pub fn set_coil_shift_m(&mut self, shift_m: f64) {
         if shift_m.is_finite() {
+            let before = self.shift.target();
             self.shift.set_target(shift_m.clamp(-0.05, 0.05));
-            self.dirty = true;
+            let changed = self.shift.target() != before;
+            self.touch_controls(changed);
         }
     }
 
@@ -379,6 +403,7 @@ impl Processor {
         for s in &mut self.strength {
             s.snap();
         }
+        self.moving_samples = 0;
         self.recook();
     }
 
@@ -423,8 +448,14 @@ impl Processor {
         }
     }
 
+    /// Marks the controls as moving: for a whole ramp if a target changed, else until the next
+    /// sample re-cooks them.
+    fn touch_controls(&mut self, changed: bool) {
+        let samples = if changed { self.ramp_samples.max(1) } else { 1 };
+        self.moving_samples = self.moving_samples.max(samples);
+    }
+
     fn recook(&mut self) {
-        self.dirty = false;
         let mut s = [0.0; EFFECT_COUNT];
         for (k, sm) in self.strength.iter().enumerate() {
             s[k] = sm.value();
@@ -438,21 +469,42 @@ impl Processor {
     /// Processes one block: `input[n] × drive gain` volts in, `out[n]` out (the shorter length
     /// counts). Never allocates, locks or panics; outputs are always finite.
     pub fn process(&mut self, input: &[f32], out: &mut [Frame]) {
-        for (x, frame) in input.iter().zip(out.iter_mut()) {
-            *frame = self.tick(*x as f64);
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: AVX2 was detected on this CPU when the processor was built.
+            unsafe { self.process_avx2(input, out) };
+            self.meter_state.publish(&self.meters);
+            return;
         }
+        self.process_samples(input, out);
         self.meter_state.publish(&self.meters);
     }
 
-    #[inline]
-    fn tick(&mut self, input: f64) -> Frame {
-        let mut moving = self.dirty || self.shift.is_smoothing();
-        for s in &self.strength {
-            moving |= s.is_smoothing();
+    /// [`Processor::process_samples`] compiled for AVX2: the same operations in the same order
+    /// (no fused multiply-add), so the output is bit-identical; the filters, the state
+    /// updates and the curve look-ups run several lanes per instruction.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn process_avx2(&mut self, input: &[f32], out: &mut [Frame]) {
+        self.process_samples(input, out);
+    }
+
+    /// The per-sample loop; inlined, with everything it calls, into both variants.
+    #[inline(always)]
+    fn process_samples(&mut self, input: &[f32], out: &mut [Frame]) {
+        for (x, frame) in input.iter().zip(out.iter_mut()) {
+            *frame = self.tick(*x as f64);
         }
+    }
+
+    #[inline(always)]
+    fn tick(&mut self, input: f64) -> Frame {
         let gain = self.drive.next_value();
-        if moving {
-            self.dirty = false;
+        if self.moving_samples > 0 {
+            self.moving_samples -= 1;
             self.shift.next_value();
             for s in &mut self.strength {
                 s.next_value();
@@ -511,7 +563,7 @@ impl Processor {
     }
 
     /// One internal step from the current state; records the state at the step's start.
-    #[inline]
+    #[inline(always)]
     fn step(&mut self, u0: f64, uh: f64, u1: f64, emitted: &mut [f64; DECIMATED_CHANNELS]) {
         let z = self.z;
         let (next, q_dot) = rk4_step(&self.plant, &self.controls, &z, u0, uh, u1, self.step_s);
@@ -552,9 +604,16 @@ impl Processor {
     }
 }
 
-#[inline]
+#[inline(always)]
 fn is_sane(z: &State) -> bool {
-    z.iter().all(|v| v.is_finite())
+    // Finite ⇔ the exponent bits are not all ones; OR-ing the test over the state is
+    // branch-free and vectorises.
+    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
+    let mut non_finite = false;
+    for v in z {
+        non_finite |= v.to_bits() & EXPONENT == EXPONENT;
+    }
+    !non_finite
         && z[idx::X].abs() < ABSURD_X_M
         && z[idx::I].abs() < ABSURD_I_A
         && z[idx::I2].abs() < ABSURD_I_A
