@@ -3,6 +3,12 @@
 //! keys `f_axis` (Hz, float64), `U` (V), `I` (A) and optionally `V` (cone velocity, m/s), each
 //! complex128 of the same length. Z = U/I and V/U are formed bin by bin; the DC bin and bins
 //! with U or I exactly zero are dropped.
+//!
+//! `V` is used as stored, in m/s: the Novak file already applies its velocity sensor's
+//! 25e-3 (m/s)/V (its |V/U| at the impedance peak, 0.083 (m/s)/V, gives
+//! Bl = (Zmax − Re)/(Zmax·|V/U|) ≈ 10.8 N/A, consistent with SOURCE.md). Bl, Mms, Kms and Rms
+//! scale directly with that sensitivity (Z alone fixes only Bl²/Mms, Bl²/Kms, Bl²/Rms): a
+//! sensor scale error `a` moves Bl by 1/a and Mms, Kms, Rms by 1/a².
 
 use super::data::{SmallSignalData, Transfer, TransferKind};
 use super::model::C64;
