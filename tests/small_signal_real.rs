@@ -305,7 +305,8 @@ fn peerless_measured_fit_recovers_klippels_ts() {
 
 /// Peerless: creep is visible (measured |X/U| at 5 Hz 0.548 mm/V vs Klippel's 0.471 without
 /// creep). Adding creep halves our |X/U| error below fs/2 (factor ≥ 1.8) and lowers the |Z|
-/// error below 1 kHz at least 3×.
+/// error below 1 kHz at least 3×; there our creep fit (three Kelvin–Voigt elements) follows the
+/// measured |X/U| at least as closely as Klippel's own creep fit (within 1.2× of its error).
 #[test]
 fn peerless_creep_improves_the_low_frequency_displacement() {
     let data = read_lpm_dir(&peerless_dir()).unwrap();
@@ -332,6 +333,36 @@ fn peerless_creep_improves_the_low_frequency_displacement() {
     assert!(
         za >= 3.0 * zb,
         "|Z| 2 Hz–1 kHz: L2R2 {za:.2} %, creep {zb:.2} %"
+    );
+    // Against Klippel's own creep fit of the same data ("Fitted" |X/U|): below fs/2 ours
+    // follows the measured curve at least as closely (RMS of |fit|/|measured| − 1).
+    let klippel = LpmExport::read(&peerless_dir().join("klippel_LPM_Hx_X_over_U_magnitude.txt"))
+        .unwrap()
+        .curve("Fitted")
+        .unwrap()
+        .to_transfer(TransferKind::DisplacementPerVolt, "X/U")
+        .unwrap();
+    let measured = data.get(TransferKind::DisplacementPerVolt).unwrap();
+    let band = l2r2.errors[lf].band_hz;
+    let rms_pct = |fit: &dyn Fn(usize) -> f64| {
+        let e: Vec<f64> = measured
+            .band(band.0, band.1)
+            .map(|k| fit(k) / measured.value[k].norm() - 1.0)
+            .collect();
+        100.0 * (e.iter().map(|e| e * e).sum::<f64>() / e.len() as f64).sqrt()
+    };
+    let x_of = |f: f64| creep.set.model.response(f).displacement_per_volt.norm();
+    let klippel_err = rms_pct(&|k| klippel.value[k].norm());
+    let ours_err = rms_pct(&|k| x_of(measured.f_hz[k]));
+    println!(
+        "|X/U| {band:?} Hz vs measured (RMS): Klippel's creep fit {klippel_err:.2} %, ours {ours_err:.2} %; at 5 Hz measured {:.4}, Klippel {:.4}, ours {:.4} mm/V",
+        measured.value[0].norm() * 1e3,
+        klippel.value[0].norm() * 1e3,
+        x_of(measured.f_hz[0]) * 1e3
+    );
+    assert!(
+        ours_err <= 1.2 * klippel_err,
+        "ours {ours_err:.2} %, Klippel {klippel_err:.2} %"
     );
 }
 
