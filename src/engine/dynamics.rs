@@ -119,6 +119,8 @@ pub struct Plant {
     pub sd_m2: f64,
     /// Rest values Kms(0) (N/m), Le(0) (H), L2(0) (H), R2(0) (Ω).
     pub rest: [f64; 4],
+    /// Rest values of the tabulated curves in table order (Kms, Le, L2, R2, bf).
+    pub rest_curves: [f64; 5],
     /// Whether the L2 ∥ R2 branch exists.
     pub has_l2r2: bool,
     /// Whether bf(x) is non-zero anywhere.
@@ -173,6 +175,13 @@ impl Plant {
             rms: s.rms_kg_per_s,
             sd_m2: s.sd_m2,
             rest: [s.kms.rest(), s.le.rest(), s.l2.rest(), s.r2.rest()],
+            rest_curves: [
+                s.kms.rest(),
+                s.le.rest(),
+                s.l2.rest(),
+                s.r2.rest(),
+                s.bf.rest(),
+            ],
             has_l2r2: s.has_l2r2(),
             has_bf: bf_lo != 0.0 || bf_hi != 0.0 || !s.bf.is_constant(),
             thermal: [
@@ -211,6 +220,9 @@ pub struct Controls {
     pub l2_rest: f64,
     /// R2(0) (Ω).
     pub r2_rest: f64,
+    /// Whether any effect reads the Kms, Le, L2, R2, bf table (else its look-up is skipped:
+    /// every blend then yields the rest value exactly).
+    pub curves_on: bool,
 }
 
 impl Controls {
@@ -225,6 +237,16 @@ impl Controls {
             le_rest: plant.rest[1],
             l2_rest: plant.rest[2],
             r2_rest: plant.rest[3],
+            curves_on: [
+                Effect::Kms,
+                Effect::Le,
+                Effect::L2,
+                Effect::R2,
+                Effect::FluxModulation,
+                Effect::Reluctance,
+            ]
+            .iter()
+            .any(|e| strength[e.index()] != 0.0),
         }
     }
 
@@ -259,7 +281,11 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
         c.bl_rest + s_bl * (b - c.bl_rest)
     };
     // Kms, Le, L2, R2, bf at x in one table look-up.
-    let (cv, cd) = plant.lut.eval(x);
+    let (cv, cd) = if c.curves_on {
+        plant.lut.eval(x)
+    } else {
+        (plant.rest_curves, [0.0; 5])
+    };
     let (kms, _) = blend(cv[0], cd[0], c.kms_rest, c.s(Effect::Kms));
     let (le, dle) = blend(cv[1], cd[1], c.le_rest, c.s(Effect::Le));
     let bf = c.s(Effect::FluxModulation) * cv[4];

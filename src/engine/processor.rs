@@ -539,7 +539,11 @@ impl Processor {
             // Doppler line itself).
             let delayed = self.ring[self.ring_pos];
             self.ring[self.ring_pos] = emitted;
-            self.ring_pos = (self.ring_pos + 1) % self.ring.len();
+            self.ring_pos = if self.ring_pos + 1 == self.ring.len() {
+                0
+            } else {
+                self.ring_pos + 1
+            };
             let mut o = delayed;
             o[CH_P] = emitted[CH_P];
             o
