@@ -623,3 +623,49 @@ fn is_sane(z: &State) -> bool {
         && z[idx::I2].abs() < ABSURD_I_A
         && z[idx::TV].abs() < ABSURD_T_K
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Enclosure, Strengths};
+
+    /// The AVX2 variant must be the portable loop packed wider, not a different computation
+    /// (no fused multiply-add, no reordering): every output bit-identical.
+    #[test]
+    fn avx2_and_portable_loops_give_identical_output() {
+        if !has_avx2() {
+            return; // nothing to compare on this CPU
+        }
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-b.toml");
+        let mut speaker = Speaker::from_preset_file(&path).unwrap();
+        let render = |speaker: &Speaker, factor: u32, avx2: bool| {
+            let mut config = ProcessorConfig::new(48_000.0);
+            config.oversampling = Oversampling::Factor(factor);
+            let mut p = Processor::new(speaker, &config).unwrap();
+            p.avx2 = avx2;
+            p.set_strengths(Strengths::all());
+            p.snap_controls();
+            let input: Vec<f32> = (0..4_000)
+                .map(|n| {
+                    let t = n as f64 / 48_000.0;
+                    (6.0 * (2.0 * std::f64::consts::PI * 35.0 * t).sin()
+                        + 2.0 * (2.0 * std::f64::consts::PI * 2_900.0 * t).sin())
+                        as f32
+                })
+                .collect();
+            let mut out = vec![Frame::default(); input.len()];
+            p.process(&input[..1_000], &mut out[..1_000]);
+            p.set_strength(Effect::Bl, 0.3); // a control ramp inside the run
+            p.process(&input[1_000..], &mut out[1_000..]);
+            out
+        };
+        for factor in [1, 2, 4] {
+            assert_eq!(
+                render(&speaker, factor, true),
+                render(&speaker, factor, false)
+            );
+        }
+        speaker.enclosure = Enclosure::InfiniteBaffle;
+        assert_eq!(render(&speaker, 2, true), render(&speaker, 2, false));
+    }
+}
