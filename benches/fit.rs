@@ -1,51 +1,60 @@
 //! Speed of identification and diagnosis (issue 4): (1) the full nonlinear
 //! model (linear parameters, Bl(x), Kms(x), Le(x) shapes, nuisance delays)
 //! from 10 s of 48 kHz current + displacement; (2) diagnosis over the whole
-//! catalogue on 2.5 s. Run: `cargo bench --bench fit`. Nothing is asserted.
+//! catalogue on 2.1 s. Run: `cargo bench --bench fit`. Nothing is asserted;
+//! wall and CPU time are printed (the CPU time is the fairer figure on a
+//! shared machine).
 
 use std::time::Instant;
-use voicecoil::diagnose::synthetic::{self, Imperfections, Part};
+use voicecoil::diagnose::synthetic::{self, Imperfections};
 use voicecoil::diagnose::{self, DiagnoseOptions};
-use voicecoil::fit::recording::{Channel, Mask};
+use voicecoil::fit::recording::Mask;
 use voicecoil::fit::{self, FitOptions, FitPlan};
-use voicecoil::model::{Curve, Effect, Strengths};
+use voicecoil::model::{Effect, Strengths};
+
+/// CPU time of this process (user + system), s, from /proc (Linux); NaN elsewhere.
+fn cpu_s() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return f64::NAN;
+    };
+    // Fields after the parenthesised command name; utime and stime are 14 and 15.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks = |i: usize| {
+        f.get(i)
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(f64::NAN)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
+fn db_list(e: &[fit::ChannelError]) -> String {
+    e.iter()
+        .map(|c| format!("{} {:.1} dB", c.channel.key(), c.error_db))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
 
 fn main() {
-    let fs = 48_000.0;
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
     let base = synthetic::test_driver();
     let mut truth = base.clone();
-    truth.le =
-        Curve::polynomial(vec![0.5e-3, -0.5e-3 * 40.0, 0.5e-3 * 2000.0], (-6e-3, 6e-3)).positive();
-    let mut start = base.clone();
-    start.re_ohm *= 1.03;
-    start.bl = start.bl.scaled(0.97);
-    start.kms = start.kms.scaled(1.04);
-    start.mms_kg *= 1.02;
-    start.rms_kg_per_s *= 0.95;
-    start.le = start.le.scaled(1.05);
+    truth.le = synthetic::hidden_le_curve();
+    let start = synthetic::perturbed(&base);
 
-    // (1) 10 s: pink 1 V / 4 V, two-tone, repeated.
-    let mut parts = Vec::new();
-    for _ in 0..3 {
-        parts.extend(synthetic::default_parts(1.0, 0.95));
-    }
-    parts.push(Part::Silence(0.1));
-    let volts = synthetic::stimulus(&parts, fs, 4000.0, 11);
-    let rec = synthetic::measure(
+    // (1) 10 s: pink 1 V / 4 V, two-tone, three times.
+    let rec = synthetic::standard_recording(
         &truth,
         Strengths::all(),
-        &volts,
-        fs,
-        &[Channel::Current, Channel::Displacement],
+        0.95,
+        3,
         &Imperfections::default(),
-        5,
-        None,
+        11,
     )
     .unwrap();
-    let t = Instant::now();
+    let (t, c) = (Instant::now(), cpu_s());
     let out = fit::fit_staged(
         &start,
         Strengths::all(),
@@ -56,32 +65,44 @@ fn main() {
         &|_, _| {},
     )
     .unwrap();
-    let secs = t.elapsed().as_secs_f64();
-    let evals: usize = out.stages.iter().map(|s| s.evaluations).sum();
+    let (secs, cpu) = (t.elapsed().as_secs_f64(), cpu_s() - c);
+    for s in &out.stages {
+        println!(
+            "  stage {}: {} parameters, {} evaluations, {} Jacobians, {:.1} s; {}",
+            s.stage,
+            s.params.len(),
+            s.evaluations,
+            s.jacobians,
+            s.seconds,
+            s.termination
+        );
+    }
     let n_params: usize = out.stages.iter().map(|s| s.params.len()).max().unwrap_or(0);
-    let last = out.stages.last().unwrap();
+    let rel = |a: f64, b: f64| 100.0 * (a / b - 1.0);
+    let f = &out.speaker;
     println!(
-        "identification: {:.1} s of 48 kHz data, {n_params} parameters + {} delays, {evals} evaluations: {secs:.1} s wall on {cores} cores; error {} → {}",
-        rec.len() as f64 / fs,
+        "identification: {:.1} s of 48 kHz data, {n_params} parameters + {} delays: {secs:.1} s wall, {cpu:.1} s CPU on {cores} cores; error {} → {}; Re {:+.2} %, Bl {:+.2} %, Kms {:+.2} %, Le {:+.2} % (the +0.5 % current gain shows as −0.5 % on Re and Le, +0.5 % on Mms/Kms/Rms)",
+        rec.len() as f64 / rec.sample_rate_hz,
         rec.channels.len(),
-        out.stages[0].before.iter().map(|c| format!("{} {:.1} dB", c.channel.key(), c.error_db)).collect::<Vec<_>>().join(", "),
-        last.after.iter().map(|c| format!("{} {:.1} dB", c.channel.key(), c.error_db)).collect::<Vec<_>>().join(", ")
+        db_list(&out.stages[0].before),
+        db_list(&out.stages.last().unwrap().after),
+        rel(f.re_ohm, truth.re_ohm),
+        rel(f.bl.rest(), truth.bl.rest()),
+        rel(f.kms.rest(), truth.kms.rest()),
+        rel(f.le.rest(), truth.le.rest()),
     );
 
-    // (2) diagnosis over the catalogue, 2.5 s.
-    let volts = synthetic::stimulus(&synthetic::default_parts(1.0, 0.6), fs, 4000.0, 7);
-    let rec = synthetic::measure(
+    // (2) diagnosis over the catalogue, 2.1 s.
+    let rec = synthetic::standard_recording(
         &truth,
         Strengths::all(),
-        &volts,
-        fs,
-        &[Channel::Current, Channel::Displacement],
+        0.6,
+        1,
         &Imperfections::default(),
-        3,
-        None,
+        7,
     )
     .unwrap();
-    let t = Instant::now();
+    let (t, c) = (Instant::now(), cpu_s());
     let d = diagnose::diagnose(
         &start,
         Strengths::all(),
@@ -91,10 +112,11 @@ fn main() {
     )
     .unwrap();
     println!(
-        "diagnosis: {:.1} s of data, {} candidates: {:.1} s wall on {cores} cores; verdict: {}",
-        rec.len() as f64 / fs,
+        "diagnosis: {:.1} s of data, {} candidates: {:.1} s wall, {:.1} s CPU on {cores} cores; verdict: {}",
+        rec.len() as f64 / rec.sample_rate_hz,
         d.candidates.len(),
         t.elapsed().as_secs_f64(),
+        cpu_s() - c,
         d.verdict.text
     );
 }

@@ -10,20 +10,11 @@
 use voicecoil::diagnose::synthetic::{self, Imperfections, Part};
 use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis, VerdictKind};
 use voicecoil::fit::recording::Channel;
-use voicecoil::model::{Creep, CreepElement, Curve, Effect, Speaker, Strengths};
+use voicecoil::model::{Creep, CreepElement, Curve, Effect, Enclosure, Speaker, Strengths};
 
 const FS: f64 = 48_000.0;
 
-fn perturbed(s: &Speaker) -> Speaker {
-    let mut p = s.clone();
-    p.re_ohm *= 1.03;
-    p.bl = p.bl.scaled(0.97);
-    p.kms = p.kms.scaled(1.04);
-    p.mms_kg *= 1.02;
-    p.rms_kg_per_s *= 0.95;
-    p.le = p.le.scaled(1.05);
-    p
-}
+use synthetic::perturbed;
 
 fn run(
     truth: &Speaker,
@@ -87,8 +78,7 @@ fn parts() -> Vec<Part> {
 fn hidden_le_of_x_is_found() {
     let base = synthetic::test_driver();
     let mut truth = base.clone();
-    truth.le =
-        Curve::polynomial(vec![0.5e-3, -0.5e-3 * 40.0, 0.5e-3 * 2000.0], (-6e-3, 6e-3)).positive();
+    truth.le = synthetic::hidden_le_curve();
     let d = run(
         &truth,
         Strengths::all(),
@@ -99,6 +89,52 @@ fn hidden_le_of_x_is_found() {
         None,
     );
     assert_found(&d, "le");
+}
+
+/// Le(i): the inductance falls with current, asymmetrically (the coil's
+/// field adds to or opposes the magnet's): g(i) = 1 − 0.05·i − 0.02·i² (i in A).
+/// Diagnose must name it; the fitted g(i) must match within 3 % of L(0) over
+/// ±80 % of the peak current (where the data hold most of the information).
+#[test]
+fn hidden_le_of_i_is_found_and_fitted() {
+    let base = synthetic::test_driver();
+    let mut truth = base.clone();
+    truth.le_i = Curve::polynomial(vec![1.0, -0.05, -0.02], (-3.0, 3.0)).positive();
+    let d = run(
+        &truth,
+        Strengths::all(),
+        &perturbed(&base),
+        Strengths::all(),
+        &parts(),
+        &XD,
+        None,
+    );
+    assert_found(&d, "le_i");
+    let (fitted, _) = d.candidates[0].fitted.as_ref().unwrap();
+    let i_peak = d.candidates[0].i_peak_a;
+    for k in 0..=20 {
+        let i = 0.8 * i_peak * (2.0 * k as f64 / 20.0 - 1.0);
+        let (g, t) = (fitted.le_i.value(i), truth.le_i.value(i));
+        assert!((g - t).abs() < 0.03, "g({i:.2} A) = {g:.4}, truth {t:.4}");
+    }
+}
+
+/// Box compression: a 2 L sealed box (its air spring is about 8 × Kms) at
+/// high drive; the start model treats the box air as linear.
+#[test]
+fn hidden_box_compression_is_found() {
+    let mut base = synthetic::test_driver();
+    base.enclosure = Enclosure::parse("sealed 2L").unwrap();
+    let d = run(
+        &base,
+        Strengths::all(),
+        &perturbed(&base),
+        Strengths::all().with(Effect::BoxCompression, 0.0),
+        &synthetic::default_parts(2.0, 0.3),
+        &XD,
+        None,
+    );
+    assert_found(&d, "box");
 }
 
 #[test]

@@ -10,28 +10,14 @@ use voicecoil::model::{Curve, Strengths};
 
 #[test]
 fn linear_and_curves_are_recovered_from_noise_free_data() {
-    let fs = 48_000.0;
     let truth = synthetic::test_driver();
-    let volts = synthetic::stimulus(&synthetic::default_parts(1.0, 0.35), fs, 4000.0, 1);
-    let rec = synthetic::measure(
-        &truth,
-        Strengths::all(),
-        &volts,
-        fs,
-        &[Channel::Current, Channel::Displacement],
-        &Imperfections::none(),
-        1,
-        None,
-    )
-    .unwrap();
-    let mut start = truth.clone();
-    start.re_ohm *= 1.03;
-    start.mms_kg *= 1.02;
-    start.rms_kg_per_s *= 0.95;
-    start.le = start.le.scaled(1.05);
+    let rec =
+        synthetic::standard_recording(&truth, Strengths::all(), 0.35, 1, &Imperfections::none(), 1)
+            .unwrap();
+    let mut start = synthetic::perturbed(&truth);
+    // Bl's shape is off too (−0.7 %/mm² instead of −1 %/mm²).
     start.bl =
         Curve::polynomial(vec![6.0 * 0.97, 0.0, -0.007 * 6.0 * 1e6], (-6e-3, 6e-3)).positive();
-    start.kms = start.kms.scaled(1.04);
     let mask = Mask::all(rec.len(), 0);
     let t = std::time::Instant::now();
     let out = fit::fit_staged(

@@ -14,7 +14,7 @@ use voicecoil::fit::objective::Objective;
 use voicecoil::fit::params::ParamMap;
 use voicecoil::fit::recording::{Channel, Mask, Recording};
 use voicecoil::fit::{self, FitOptions, FitPlan};
-use voicecoil::model::{Curve, Effect, Speaker, Strengths};
+use voicecoil::model::{Effect, Speaker, Strengths};
 
 /// Arguments of `demo`.
 #[derive(Args, Debug)]
@@ -41,33 +41,22 @@ fn errors(spk: &Speaker, st: Strengths, rec: &Recording) -> Result<Vec<(Channel,
 /// Run `demo`.
 pub fn run(a: &DemoArgs) -> Result<(), String> {
     let t0 = std::time::Instant::now();
-    let fs = 48_000.0;
     let truth_base = synthetic::test_driver();
     let mut truth = truth_base.clone();
-    truth.le =
-        Curve::polynomial(vec![0.5e-3, -0.5e-3 * 40.0, 0.5e-3 * 2000.0], (-6e-3, 6e-3)).positive();
+    truth.le = synthetic::hidden_le_curve();
     println!("1. A lab measures a 5-inch woofer: pink noise at 1 V and 4 V rms, a 50 Hz + 1.5 kHz two-tone,");
     println!("   current and laser displacement, −70 dB sensor noise, a 5 kHz laser low-pass, a +0.5 % shunt error.");
     println!("   (Synthetic: the engine renders a driver whose inductance depends on x: Le(x) falls 20 % at +5 mm.)");
-    let volts = synthetic::stimulus(&synthetic::default_parts(1.0, 0.3), fs, 4000.0, 7);
-    let rec = synthetic::measure(
+    let rec = synthetic::standard_recording(
         &truth,
         Strengths::all(),
-        &volts,
-        fs,
-        &[Channel::Current, Channel::Displacement],
+        0.3,
+        1,
         &Imperfections::default(),
-        3,
-        None,
+        7,
     )
     .map_err(|e| e.to_string())?;
-    let mut start = truth_base.clone();
-    start.re_ohm *= 1.03;
-    start.bl = start.bl.scaled(0.97);
-    start.kms = start.kms.scaled(1.04);
-    start.mms_kg *= 1.02;
-    start.rms_kg_per_s *= 0.95;
-    start.le = start.le.scaled(1.05);
+    let mut start = synthetic::perturbed(&truth_base);
     start.name = "datasheet model (Le constant, parameters a few % off)".into();
     let st = Strengths::all();
     let mut story = Story {

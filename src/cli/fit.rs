@@ -43,6 +43,57 @@ fn effects(list: &str) -> Result<Vec<Effect>, String> {
         .collect()
 }
 
+/// Progress of a long fit on stderr: an indicatif spinner on a terminal;
+/// otherwise (a log, a pipe) one plain line per Jacobian, never `\r`.
+struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    last: std::sync::Mutex<(String, usize)>,
+}
+
+impl Progress {
+    fn new() -> Progress {
+        use std::io::IsTerminal;
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let pb = indicatif::ProgressBar::new_spinner();
+            if let Ok(style) = indicatif::ProgressStyle::with_template("{spinner} {elapsed} {msg}")
+            {
+                pb.set_style(style);
+            }
+            pb.enable_steady_tick(std::time::Duration::from_millis(200));
+            pb
+        });
+        Progress {
+            bar,
+            last: std::sync::Mutex::new((String::new(), usize::MAX)),
+        }
+    }
+
+    fn update(&self, stage: &str, p: &voicecoil::fit::lm::Progress) {
+        let msg = format!(
+            "{stage}: {} evaluations, {} Jacobians, cost {:.3e} (best {:.3e})",
+            p.evaluations, p.jacobians, p.cost, p.best_cost
+        );
+        match &self.bar {
+            Some(b) => b.set_message(msg),
+            None => {
+                let Ok(mut last) = self.last.lock() else {
+                    return;
+                };
+                if last.0 != stage || last.1 != p.jacobians {
+                    *last = (stage.to_string(), p.jacobians);
+                    eprintln!("{msg}");
+                }
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
+
 /// Run `fit`.
 pub fn run(a: &FitArgs) -> Result<(), String> {
     let (spk, st) = a.model.load()?;
@@ -77,15 +128,11 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
         ..Default::default()
     };
     let mask = Mask::all(rec.len(), 0);
-    let progress = |stage: &str, p: &voicecoil::fit::lm::Progress| {
-        eprint!(
-            "\r{stage}: {} evaluations, {} Jacobians, cost {:.3e} (best {:.3e})   ",
-            p.evaluations, p.jacobians, p.cost, p.best_cost
-        );
-    };
+    let reporter = Progress::new();
+    let progress = |stage: &str, p: &voicecoil::fit::lm::Progress| reporter.update(stage, p);
     let out = fit::fit_staged(&spk, st, &rec, &mask, &plan, &opts, &progress)
         .map_err(|e| e.to_string())?;
-    eprintln!();
+    reporter.finish();
     for s in &out.stages {
         println!(
             "stage {} ({} evaluations, {:.1} s, {}):",

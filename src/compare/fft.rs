@@ -58,9 +58,17 @@ pub fn delayed(x: &[f64], delay_samples: f64) -> Vec<f64> {
     let mut buf = vec![0.0; n_fft];
     buf[pad..pad + x.len()].copy_from_slice(x);
     let mut spec = spectrum(&buf, n_fft);
+    // The linear phase e^{−iωd} by recurrence (one complex product per bin),
+    // re-anchored on the exact value every 256 bins (rounding stays ~1e-14).
+    let dw = -2.0 * std::f64::consts::PI * delay_samples / n_fft as f64;
+    let step = Complex64::from_polar(1.0, dw);
+    let mut z = Complex64::new(1.0, 0.0);
     for (k, c) in spec.iter_mut().enumerate() {
-        let w = 2.0 * std::f64::consts::PI * k as f64 / n_fft as f64;
-        *c *= Complex64::from_polar(1.0, -w * delay_samples);
+        if k % 256 == 0 {
+            z = Complex64::from_polar(1.0, dw * k as f64);
+        }
+        *c *= z;
+        z *= step;
     }
     let y = inverse(&spec, n_fft);
     y[pad..pad + x.len()].to_vec()
@@ -76,6 +84,20 @@ mod tests {
         let y = inverse(&spectrum(&x, 128), 128);
         for i in 0..100 {
             assert!((x[i] - y[i]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn fractional_delay_matches_the_exact_phase() {
+        // A band-limited tone delayed by 2.37 samples is the tone at t − 2.37.
+        let n = 4096;
+        let w = 2.0 * std::f64::consts::PI * 64.0 / n as f64;
+        let x: Vec<f64> = (0..n).map(|i| (w * i as f64).sin()).collect();
+        let y = delayed(&x, 2.37);
+        // Away from the edges (zero padding makes the ends a transient).
+        for (i, yi) in y.iter().enumerate().take(n - 600).skip(600) {
+            let exact = (w * (i as f64 - 2.37)).sin();
+            assert!((yi - exact).abs() < 2e-3, "{i}: {yi} vs {exact}");
         }
     }
 

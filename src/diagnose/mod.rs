@@ -86,6 +86,8 @@ pub struct Candidate {
     pub significant: bool,
     /// Wall time of its fit, s.
     pub seconds: f64,
+    /// Peak measured current (A): the fitted Le(i) is defined over ±1.1 × this.
+    pub i_peak_a: f64,
     #[serde(skip)]
     /// The fitted model with this effect (for `fit --add`).
     pub fitted: Option<(Speaker, Strengths)>,
@@ -140,8 +142,7 @@ pub fn candidate_list(
                 !matches!(s.enclosure, crate::model::Enclosure::InfiniteBaffle)
             }
             Effect::Reluctance => !s.le.is_constant() || (s.has_l2r2() && !s.l2.is_constant()),
-            // Le(i) has no fitted parameterisation yet: not a candidate.
-            Effect::LeCurrent => false,
+            Effect::LeCurrent => has(Channel::Current),
             _ => true,
         };
         if !applicable {
@@ -213,7 +214,14 @@ pub fn diagnose(
         base_map.push(p);
     }
     let o = fit::fit_stage(
-        "base", &base_map, rec, &train, &test, &opts.fit, None, &quiet,
+        "base",
+        &base_map,
+        rec,
+        &train,
+        &test,
+        &opts.fit,
+        &fit::StageStart::ESTIMATE,
+        &quiet,
     )?;
     let (base_spk, delays, rep) = (o.speaker, o.delays_samples, o.report);
     let base_heldout = rep.after.clone();
@@ -254,7 +262,11 @@ pub fn diagnose(
                 &train,
                 &test,
                 &opts.fit,
-                Some(&delays),
+                // The candidates' own "before" is not reported: the base's stands in.
+                &fit::StageStart {
+                    delays: fit::Delays::Fixed(&delays),
+                    before: Some(&base_heldout),
+                },
                 &quiet,
             )?;
             let (spk, rep) = (o.speaker, o.report);
@@ -286,6 +298,7 @@ pub fn diagnose(
                 explained,
                 significant: score_db > opts.min_reduction_db,
                 seconds: t.elapsed().as_secs_f64(),
+                i_peak_a: i_peak,
                 fitted: Some((spk, map.strengths)),
             })
         })

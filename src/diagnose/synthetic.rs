@@ -312,3 +312,53 @@ pub fn default_parts(scale: f64, seconds_per_part: f64) -> Vec<Part> {
         Part::Silence(0.1),
     ]
 }
+
+/// The hidden Le(x) of the demo, the bench and the tests: Le(0) = 0.5 mH,
+/// falling 20 % at +5 mm (`Le(x) = Le0·(1 − 40 x + 2000 x²)`, x in m, over ±6 mm).
+pub fn hidden_le_curve() -> crate::model::Curve {
+    crate::model::Curve::polynomial(vec![0.5e-3, -0.5e-3 * 40.0, 0.5e-3 * 2000.0], (-6e-3, 6e-3))
+        .positive()
+}
+
+/// A "datasheet" start model: `s` with its linear parameters a few percent
+/// off (Re +3 %, Bl −3 %, Kms +4 %, Mms +2 %, Rms −5 %, Le +5 %).
+pub fn perturbed(s: &Speaker) -> Speaker {
+    let mut p = s.clone();
+    p.re_ohm *= 1.03;
+    p.bl = p.bl.scaled(0.97);
+    p.kms = p.kms.scaled(1.04);
+    p.mms_kg *= 1.02;
+    p.rms_kg_per_s *= 0.95;
+    p.le = p.le.scaled(1.05);
+    p
+}
+
+/// The standard lab recording of the demo, the bench and the round trip:
+/// [`default_parts`] (`seconds_per_part` each) `repeats` times, pink noise
+/// 20 Hz…4 kHz, current and displacement at 48 kHz, with `imp`.
+/// `seed` sets the stimulus, `seed + 1` the sensor noise.
+pub fn standard_recording(
+    truth: &Speaker,
+    strengths: Strengths,
+    seconds_per_part: f64,
+    repeats: usize,
+    imp: &Imperfections,
+    seed: u64,
+) -> Result<Recording, EngineError> {
+    let fs = 48_000.0;
+    let mut parts = Vec::new();
+    for _ in 0..repeats.max(1) {
+        parts.extend(default_parts(1.0, seconds_per_part));
+    }
+    let volts = stimulus(&parts, fs, 4000.0, seed);
+    measure(
+        truth,
+        strengths,
+        &volts,
+        fs,
+        &[Channel::Current, Channel::Displacement],
+        imp,
+        seed + 1,
+        None,
+    )
+}

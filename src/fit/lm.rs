@@ -61,6 +61,9 @@ pub struct LmOptions {
     /// default 100 there; 1 here: normalised parameters are order 1 and a
     /// far first step can make the simulated driver diverge).
     pub stepbound: f64,
+    /// Most Jacobians (a polish from a good start: e.g. 2); `None`: no limit
+    /// beyond `max_evaluations`.
+    pub max_jacobians: Option<usize>,
 }
 
 impl Default for LmOptions {
@@ -70,6 +73,7 @@ impl Default for LmOptions {
             fd_step: 1e-5,
             tol: 1e-6,
             stepbound: 1.0,
+            max_jacobians: None,
         }
     }
 }
@@ -116,6 +120,11 @@ struct Problem<'a, R: Residuals> {
     counters: RefCell<(usize, usize, f64)>,
     progress: &'a (dyn Fn(&Progress) + Sync),
     m: usize,
+    max_jacobians: Option<usize>,
+    /// The last Jacobian and the point where it was formed (reused for the uncertainties).
+    last_jacobian: RefCell<Option<(Vec<f64>, DMatrix<f64>)>>,
+    /// The Jacobian budget ran out (as opposed to a failed column).
+    budget_used: RefCell<bool>,
 }
 
 impl<R: Residuals> Problem<'_, R> {
@@ -162,10 +171,19 @@ impl<R: Residuals> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, R> {
     }
 
     fn jacobian(&self) -> Option<DMatrix<f64>> {
+        if self
+            .max_jacobians
+            .is_some_and(|max| self.counters.borrow().1 >= max)
+        {
+            *self.budget_used.borrow_mut() = true;
+            return None;
+        }
         let p = self.params.as_slice().to_vec();
         let base = self.eval(&p)?;
         self.counters.borrow_mut().1 += 1;
-        jacobian_fd(self.target, &p, &base, self.fd_step)
+        let jac = jacobian_fd(self.target, &p, &base, self.fd_step)?;
+        *self.last_jacobian.borrow_mut() = Some((p, jac.clone()));
+        Some(jac)
     }
 }
 
@@ -250,6 +268,9 @@ pub fn minimize<R: Residuals>(
         counters: RefCell::new((1, 0, cost_start)),
         progress,
         m,
+        max_jacobians: opts.max_jacobians,
+        last_jacobian: RefCell::new(None),
+        budget_used: RefCell::new(false),
     };
     let n = p0.len();
     let patience = (opts.max_evaluations / (n + 1)).max(1);
@@ -262,19 +283,36 @@ pub fn minimize<R: Residuals>(
     let params = problem.params.as_slice().to_vec();
     let r = problem.eval(&params)?;
     let cost_end = 0.5 * r.iter().map(|v| v * v).sum::<f64>();
-    let (evaluations, jacobians, _) = *problem.counters.borrow();
-    let std = jacobian_fd(target, &params, &r, opts.fd_step)
-        .map(|j| std_errors(&j, &r))
-        .unwrap_or_else(|| vec![f64::NAN; n]);
+    let (evaluations, mut jacobians, _) = *problem.counters.borrow();
+    // Uncertainties from the last Jacobian when it was formed at (or one
+    // accepted step before) the optimum: near convergence that step is small
+    // against the parameters' own uncertainty, and a new Jacobian costs one
+    // simulation per parameter. Otherwise a fresh one.
+    let last = problem.last_jacobian.borrow_mut().take();
+    let std = match last {
+        Some((_, j)) => std_errors(&j, &r),
+        None => {
+            jacobians += 1;
+            jacobian_fd(target, &params, &r, opts.fd_step)
+                .map(|j| std_errors(&j, &r))
+                .unwrap_or_else(|| vec![f64::NAN; n])
+        }
+    };
+    let budget_used = *problem.budget_used.borrow();
     Some(LmOutcome {
         params,
         std_errors: std,
         cost_start,
         cost_end,
         evaluations,
-        jacobians: jacobians + 1,
-        termination: format!("{:?}", report.termination),
-        converged: report.termination.was_successful()
+        jacobians,
+        termination: if budget_used {
+            "Jacobian budget used".to_string()
+        } else {
+            format!("{:?}", report.termination)
+        },
+        converged: budget_used
+            || report.termination.was_successful()
             || matches!(
                 report.termination,
                 levenberg_marquardt::TerminationReason::LostPatience

@@ -12,6 +12,7 @@
 //! after. Curves stay physical (Bl, Kms, Le > 5 % of rest over the range);
 //! a result that is not is refused with [`FitError::Unphysical`].
 
+pub mod excerpt;
 pub mod lm;
 pub mod objective;
 pub mod params;
@@ -65,8 +66,21 @@ pub struct FitOptions {
     pub max_delay_s: f64,
     /// Samples skipped at the start (start transient of the simulation), s.
     pub skip_s: f64,
-    /// Engine oversampling.
+    /// Engine oversampling of the result: the reported errors are computed
+    /// with it, and the last iterations use it unless the iteration
+    /// configuration is accurate enough (see [`excerpt`]).
     pub oversampling: Oversampling,
+    /// Engine oversampling inside the iterations (cheaper; its own error is
+    /// checked against the default configuration before it is trusted on the
+    /// whole data).
+    pub iteration_oversampling: Oversampling,
+    /// Seconds of (masked) data the first iterations of a stage use: the
+    /// shortest prefix holding this much that also reaches the excursion
+    /// range of the whole data. A stage then polishes on all data with at
+    /// most `polish_jacobians` Jacobians. `f64::INFINITY`: always all data.
+    pub excerpt_s: f64,
+    /// Jacobians of the polish on all data after an excerpt.
+    pub polish_jacobians: usize,
 }
 
 impl Default for FitOptions {
@@ -78,9 +92,18 @@ impl Default for FitOptions {
             max_delay_s: 0.02,
             skip_s: 0.0,
             oversampling: Oversampling::Auto,
+            iteration_oversampling: Oversampling::Factor(1),
+            excerpt_s: 2.0,
+            polish_jacobians: 1,
         }
     }
 }
+
+/// An excerpt shorter than this fraction of the data is worth fitting first.
+const EXCERPT_WORTH: f64 = 0.8;
+
+/// Fraction of both excursion extremes an excerpt must reach when curves are fitted.
+const EXCERPT_COVERAGE: f64 = 0.75;
 
 /// Engine configuration used for fitting at `sample_rate_hz`.
 pub fn engine_config(sample_rate_hz: f64, oversampling: Oversampling) -> ProcessorConfig {
@@ -191,13 +214,7 @@ pub fn covered_range(
     rec: &Recording,
     cfg: &ProcessorConfig,
 ) -> Result<((f64, f64), f64), FitError> {
-    let x: Vec<f64> = match rec.channel(Channel::Displacement) {
-        Some(d) => d.to_vec(),
-        None => crate::engine::render_offline(s, cfg, st, &rec.voltage_f32())?
-            .iter()
-            .map(|f| f.displacement)
-            .collect(),
-    };
+    let x = excursion_trace(s, st, rec, cfg)?;
     let lo = x.iter().cloned().fold(0.0, f64::min);
     let hi = x.iter().cloned().fold(0.0, f64::max);
     let i_peak = match rec.channel(Channel::Current) {
@@ -208,6 +225,23 @@ pub fn covered_range(
     let lo = (lo * margin).min(-1e-5);
     let hi = (hi * margin).max(1e-5);
     Ok(((lo, hi), i_peak))
+}
+
+/// The excursion over the recording (m): the measured displacement when
+/// present, else a simulation of `s`.
+pub fn excursion_trace(
+    s: &Speaker,
+    st: Strengths,
+    rec: &Recording,
+    cfg: &ProcessorConfig,
+) -> Result<Vec<f64>, FitError> {
+    Ok(match rec.channel(Channel::Displacement) {
+        Some(d) => d.to_vec(),
+        None => crate::engine::render_offline(s, cfg, st, &rec.voltage_f32())?
+            .iter()
+            .map(|f| f.displacement)
+            .collect(),
+    })
 }
 
 /// Parameters of the effects present in `s` (its nonlinear curves, bf, thermal, creep).
@@ -262,8 +296,84 @@ pub struct StageOutcome {
     pub report: StageReport,
 }
 
-/// Run one stage: fit `params` of `map` on `mask`. Returns the fitted
-/// speaker, the objective's nuisance and the report.
+/// The nuisance delays at the start of a stage.
+#[derive(Clone, Copy, Debug)]
+pub enum Delays<'a> {
+    /// Estimate them from the start model (when [`FitOptions::estimate_delay`]), then fit them.
+    Estimate,
+    /// Start from these (samples, per channel) and fit them (when estimating delays).
+    Start(&'a [f64]),
+    /// Hold these fixed.
+    Fixed(&'a [f64]),
+}
+
+/// How a stage starts: its delays, and its error before (when the caller
+/// knows it, e.g. the previous stage's error after; saves a simulation).
+#[derive(Clone, Copy, Debug)]
+pub struct StageStart<'a> {
+    /// Delays.
+    pub delays: Delays<'a>,
+    /// Error before the stage, as reported.
+    pub before: Option<&'a [ChannelError]>,
+}
+
+impl StageStart<'_> {
+    /// Estimate the delays, compute the error before.
+    pub const ESTIMATE: StageStart<'static> = StageStart {
+        delays: Delays::Estimate,
+        before: None,
+    };
+}
+
+/// One Levenberg–Marquardt run of `map`'s parameters (plus the delays when
+/// `fit_delays`) on `rec`/`mask` with engine configuration `cfg`, from `p0`
+/// and `delays`. Returns the outcome (physical parameters only) and the delays.
+#[allow(clippy::too_many_arguments)]
+fn run_lm(
+    map: &ParamMap,
+    rec: &Recording,
+    mask: &Mask,
+    cfg: ProcessorConfig,
+    opts: &FitOptions,
+    lm_opts: &lm::LmOptions,
+    p0: &[f64],
+    delays: &[f64],
+    fit_delays: bool,
+    progress: &(dyn Fn(&lm::Progress) + Sync),
+) -> Result<(lm::LmOutcome, Vec<f64>), FitError> {
+    let mut obj = Objective::new(map, rec, mask, cfg, opts.estimate_gain);
+    obj.delays_samples = delays.to_vec();
+    // The delays are fitted jointly with the physics (their columns reuse the
+    // simulation). Alternating "estimate delay, fit physics" zig-zags: a far
+    // start model's phase error near resonance looks like delay.
+    let mut p = p0.to_vec();
+    if fit_delays {
+        obj.delay_params = true;
+        p.extend(delays.iter().copied());
+    }
+    let full = lm::minimize(&obj, &p, lm_opts, progress).ok_or(FitError::NoStart)?;
+    let n = p0.len();
+    let delays = if fit_delays {
+        full.params[n..].to_vec()
+    } else {
+        delays.to_vec()
+    };
+    let out = lm::LmOutcome {
+        params: full.params[..n].to_vec(),
+        std_errors: full.std_errors[..n].to_vec(),
+        ..full
+    };
+    Ok((out, delays))
+}
+
+/// Run one stage: fit the parameters of `map` on `mask` (errors reported on
+/// `report_mask`). When the mask holds much more than
+/// [`FitOptions::excerpt_s`], the stage first iterates on an excerpt (a
+/// prefix reaching the whole excursion range) with the iteration engine
+/// configuration, then polishes on all data with a few Jacobians; the
+/// polish uses the cheap configuration only when it agrees with the default
+/// one well below the noise floor. Errors are always reported with the
+/// default configuration.
 #[allow(clippy::too_many_arguments)]
 pub fn fit_stage(
     stage: &str,
@@ -272,47 +382,150 @@ pub fn fit_stage(
     mask: &Mask,
     report_mask: &Mask,
     opts: &FitOptions,
-    delays: Option<&[f64]>,
+    start: &StageStart<'_>,
     progress: &(dyn Fn(&str, &lm::Progress) + Sync),
 ) -> Result<StageOutcome, FitError> {
     let t0 = std::time::Instant::now();
-    let cfg = engine_config(rec.sample_rate_hz, opts.oversampling);
-    let mut obj = Objective::new(map, rec, mask, cfg, opts.estimate_gain);
+    let fs = rec.sample_rate_hz;
+    let full_cfg = engine_config(fs, opts.oversampling);
+    let iter_cfg = engine_config(fs, opts.iteration_oversampling);
     let p0 = map.start_vector();
-    match delays {
-        Some(d) => obj.delays_samples = d.to_vec(),
-        None if opts.estimate_delay => obj.estimate_delays(&p0, opts.max_delay_s)?,
-        None => {}
-    }
-    let before = obj.channel_errors_db(&p0, report_mask)?;
+    let report_obj = Objective::new(map, rec, mask, full_cfg, opts.estimate_gain);
+    let (mut delays, fit_delays) = match start.delays {
+        Delays::Fixed(d) => (d.to_vec(), false),
+        Delays::Start(d) => (d.to_vec(), opts.estimate_delay),
+        Delays::Estimate if opts.estimate_delay => {
+            let mut o = Objective::new(map, rec, mask, iter_cfg, false);
+            o.estimate_delays(&p0, opts.max_delay_s)?;
+            (o.delays_samples, true)
+        }
+        Delays::Estimate => (vec![0.0; rec.channels.len()], false),
+    };
+    let mut start_frames = None;
+    let before = match start.before {
+        Some(b) => b.iter().map(|c| (c.channel, c.error_db)).collect(),
+        None => {
+            let f = report_obj.simulate(&p0)?;
+            let b = report_obj.errors_of_frames(&f, &delays, report_mask).0;
+            start_frames = Some(f);
+            b
+        }
+    };
+    let cb = |p: &lm::Progress| progress(stage, p);
     let lm_opts = lm::LmOptions {
         max_evaluations: opts.max_evaluations,
         ..Default::default()
     };
-    let cb = |p: &lm::Progress| progress(stage, p);
-    // The delays are fitted jointly with the physics (their columns reuse the
-    // simulation). Alternating "estimate delay, fit physics" zig-zags: a far
-    // start model's phase error near resonance looks like delay.
-    let mut p0_full = p0.clone();
-    if opts.estimate_delay {
-        obj.delay_params = true;
-        p0_full.extend(obj.delays_samples.iter().copied());
+    let (mut evaluations, mut jacobians) = (0, 0);
+    let mut p = p0.clone();
+    let mut terminations = Vec::new();
+    // 1. An excerpt, when it is much shorter than the data.
+    let min_samples = (opts.excerpt_s * fs).min(usize::MAX as f64) as usize;
+    let mut excerpt_used: Option<(Recording, Mask)> = None;
+    let mut excerpt_std = None;
+    if opts.excerpt_s.is_finite() && (mask.len() as f64) > min_samples as f64 / EXCERPT_WORTH {
+        // Curves must see their range; linear parameters need no coverage.
+        let curves = map.params.iter().any(|p| {
+            matches!(
+                p,
+                Param::Shape(..) | Param::FluxMod(_) | Param::LeCurrent(_)
+            )
+        });
+        let x = if curves {
+            excursion_trace(&map.base, map.strengths, rec, &iter_cfg)?
+        } else {
+            Vec::new()
+        };
+        let end = excerpt::prefix_end(mask, min_samples, &x, EXCERPT_COVERAGE);
+        let n_all = mask.indices.last().map_or(0, |i| i + 1);
+        if (end as f64) < EXCERPT_WORTH * n_all as f64 {
+            let sub = rec.prefix(end);
+            let sub_mask = mask.before(end);
+            let (out, d) = run_lm(
+                map, &sub, &sub_mask, iter_cfg, opts, &lm_opts, &p, &delays, fit_delays, &cb,
+            )?;
+            evaluations += out.evaluations;
+            jacobians += out.jacobians;
+            terminations.push(format!(
+                "first {:.2} s: {}",
+                end as f64 / fs,
+                out.termination
+            ));
+            p = out.params;
+            excerpt_std = Some(out.std_errors);
+            delays = d;
+            excerpt_used = Some((sub, sub_mask));
+        }
     }
-    let full = lm::minimize(&obj, &p0_full, &lm_opts, &cb).ok_or(FitError::NoStart)?;
-    let n_phys = p0.len();
-    if opts.estimate_delay {
-        obj.delays_samples = full.params[n_phys..].to_vec();
-        obj.delay_params = false;
-    }
-    let out = lm::LmOutcome {
-        params: full.params[..n_phys].to_vec(),
-        std_errors: full.std_errors[..n_phys].to_vec(),
-        ..full
+    // 2. All data (unless the caller wants no polish after an excerpt): the
+    // cheap configuration if it is accurate here.
+    let mut out = lm::LmOutcome {
+        params: p.clone(),
+        std_errors: vec![f64::NAN; p.len()],
+        cost_start: f64::NAN,
+        cost_end: f64::NAN,
+        evaluations: 0,
+        jacobians: 0,
+        termination: String::new(),
+        converged: true,
     };
+    if !(excerpt_used.is_some() && opts.polish_jacobians == 0) {
+        // The check runs on the excerpt when there is one (it reaches the
+        // whole excursion range), else on all data.
+        let cfg = if iter_cfg == full_cfg {
+            iter_cfg
+        } else {
+            let (r, m) = match &excerpt_used {
+                Some((r, m)) => (r, m),
+                None => (rec, mask),
+            };
+            let cheap = Objective::new(map, r, m, iter_cfg, false).simulate(&p)?;
+            let reference = match start_frames.take() {
+                Some(f) if excerpt_used.is_none() => f,
+                _ => Objective::new(map, r, m, full_cfg, false).simulate(&p)?,
+            };
+            let floors = excerpt::noise_floors_db(rec);
+            if excerpt::cheap_is_accurate(r, m, &cheap, &reference, &floors) {
+                iter_cfg
+            } else {
+                full_cfg
+            }
+        };
+        let polish_opts = lm::LmOptions {
+            max_jacobians: excerpt_used.as_ref().map(|_| opts.polish_jacobians),
+            ..lm_opts
+        };
+        let (o, d) = run_lm(
+            map,
+            rec,
+            mask,
+            cfg,
+            opts,
+            &polish_opts,
+            &p,
+            &delays,
+            fit_delays,
+            &cb,
+        )?;
+        evaluations += o.evaluations;
+        jacobians += o.jacobians;
+        terminations.push(format!(
+            "{}{}",
+            if cfg == full_cfg {
+                "all data: "
+            } else {
+                "all data, iteration configuration: "
+            },
+            o.termination
+        ));
+        delays = d;
+        out = o;
+    } else if let Some(se) = excerpt_std.take() {
+        out.std_errors = se;
+    }
     let (speaker, polys) = map.build(&out.params);
-    let after = obj.channel_errors_db(&out.params, report_mask)?;
-    let frames = obj.simulate(&out.params)?;
-    let gains = obj.gains(&obj.predicted(&frames));
+    let frames = report_obj.simulate(&out.params)?;
+    let (after, gains) = report_obj.errors_of_frames(&frames, &delays, report_mask);
     let report = StageReport {
         stage: stage.to_string(),
         params: map
@@ -345,15 +558,15 @@ pub fn fit_stage(
             .into_iter()
             .map(|(channel, error_db)| ChannelError { channel, error_db })
             .collect(),
-        evaluations: out.evaluations,
-        jacobians: out.jacobians,
-        termination: out.termination,
+        evaluations,
+        jacobians,
+        termination: terminations.join("; "),
         seconds: t0.elapsed().as_secs_f64(),
     };
     Ok(StageOutcome {
         speaker,
         polys,
-        delays_samples: obj.delays_samples.clone(),
+        delays_samples: delays,
         gains,
         report,
     })
@@ -401,7 +614,27 @@ pub fn fit_staged(
     }
     let small = small_signal_mask(rec, mask);
     let lin_mask = small.as_ref().unwrap_or(mask);
-    let o = fit_stage("linear", &map, rec, lin_mask, mask, opts, None, progress)?;
+    // The linear parameters need less data than the curves; when the curves
+    // follow (and refit the linear parameters on all data) no polish here.
+    let lin_opts = FitOptions {
+        excerpt_s: opts.excerpt_s / 4.0,
+        polish_jacobians: if *plan == FitPlan::Linear {
+            opts.polish_jacobians
+        } else {
+            0
+        },
+        ..*opts
+    };
+    let o = fit_stage(
+        "linear",
+        &map,
+        rec,
+        lin_mask,
+        mask,
+        &lin_opts,
+        &StageStart::ESTIMATE,
+        progress,
+    )?;
     let (mut spk, mut polys, mut delays, mut gains) =
         (o.speaker, o.polys, o.delays_samples, o.gains);
     stages.push(o.report);
@@ -422,7 +655,20 @@ pub fn fit_staged(
         for p in ps {
             map2.push(p);
         }
-        let o = fit_stage("nonlinear", &map2, rec, mask, mask, opts, None, progress)?;
+        let before = stages.last().map(|s: &StageReport| s.after.clone());
+        let o = fit_stage(
+            "nonlinear",
+            &map2,
+            rec,
+            mask,
+            mask,
+            opts,
+            &StageStart {
+                delays: Delays::Start(&delays),
+                before: before.as_deref(),
+            },
+            progress,
+        )?;
         stages.push(o.report);
         spk = o.speaker;
         delays = o.delays_samples;

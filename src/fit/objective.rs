@@ -46,6 +46,9 @@ pub fn render_checked(
     )
 }
 
+/// Per-channel errors (dB) and gains.
+pub type ErrorsAndGains = (Vec<(Channel, f64)>, Vec<f64>);
+
 /// The last simulation: physical parameters and the raw predicted channels.
 type LastRun = (Vec<f64>, Arc<Vec<Vec<f64>>>);
 
@@ -234,8 +237,23 @@ impl<'a> Objective<'a> {
         v: &[f64],
         mask: &Mask,
     ) -> Result<Vec<(Channel, f64)>, EngineError> {
+        Ok(self.errors_and_gains(v, mask)?.0)
+    }
+
+    /// [`Objective::channel_errors_db`] and the gains, from one simulation.
+    pub fn errors_and_gains(&self, v: &[f64], mask: &Mask) -> Result<ErrorsAndGains, EngineError> {
         let (phys, delays) = self.split(v);
         let frames = self.simulate(phys)?;
+        Ok(self.errors_of_frames(&frames, delays, mask))
+    }
+
+    /// Errors (dB) and gains of given simulated `frames` with `delays`.
+    pub fn errors_of_frames(
+        &self,
+        frames: &[Frame],
+        delays: &[f64],
+        mask: &Mask,
+    ) -> ErrorsAndGains {
         let raw: Vec<Vec<f64>> = self
             .rec
             .channels
@@ -244,7 +262,7 @@ impl<'a> Objective<'a> {
             .collect();
         let pred = self.delay_all(&raw, delays);
         let gains = self.gains(&pred);
-        Ok(self
+        let errors = self
             .rec
             .channels
             .iter()
@@ -257,7 +275,8 @@ impl<'a> Objective<'a> {
                 }
                 (*c, ratio_db(e.sqrt(), s.sqrt()))
             })
-            .collect())
+            .collect();
+        (errors, gains)
     }
 
     fn penalty(&self, s: &Speaker) -> f64 {

@@ -8,7 +8,9 @@
 //!   `P(x) = P0·e^s·(1 + Σ_k a_k·(x/X)^k)`, so `a_k` is the relative change
 //!   at full excursion;
 //! - flux modulation is `bf(x) = (Bl0/I_ref)·Σ_k b_k·(x/X)^k` (it has no
-//!   rest value to be relative to), `I_ref` the peak current.
+//!   rest value to be relative to), `I_ref` the peak current;
+//! - Le(i) is `g(i) = L(i)/L(0) = 1 + Σ_k c_k·(i/I_ref)^k` over ±1.1·I_ref
+//!   (g(0) = 1 by construction, as the model requires).
 //!
 //! A curve whose shape is not fitted keeps the start model's shape, scaled.
 
@@ -99,6 +101,8 @@ pub enum Param {
     Shape(CurveId, u32),
     /// Flux modulation coefficient `b_k` (k ≥ 0).
     FluxMod(u32),
+    /// Le(i) coefficient `c_k` (k ≥ 1) of `g(i) = L(i)/L(0) = 1 + Σ_k c_k·(i/I_ref)^k`.
+    LeCurrent(u32),
 }
 
 impl Param {
@@ -117,6 +121,7 @@ impl Param {
             },
             Param::Shape(c, k) => format!("{}.a{k}", c.key()),
             Param::FluxMod(k) => format!("bf.b{k}"),
+            Param::LeCurrent(k) => format!("le_i.c{k}"),
         }
     }
 }
@@ -134,6 +139,13 @@ pub const MAX_LOG_SCALE: f64 = 3.0;
 
 /// Order of the flux-modulation polynomial (b_0 … b_n).
 pub const BF_ORDER: u32 = 1;
+
+/// Order of the Le(i) polynomial g(i) (c_1 … c_n): an asymmetric (c_1) and a
+/// symmetric (c_2) change of the inductance with current.
+pub const LE_I_ORDER: u32 = 2;
+
+/// The fitted g(i) is defined over ±this × I_ref (the peak current).
+pub const LE_I_RANGE: f64 = 1.1;
 
 /// The start model, the covered range and the parameter list: turns a
 /// parameter vector into a [`Speaker`] and [`Strengths`].
@@ -234,7 +246,34 @@ impl ParamMap {
                 }
                 ata.lu().solve(&atb).map(|v| v[*k as usize]).unwrap_or(0.0)
             }
+            Param::LeCurrent(k) => self.le_i_start(LE_I_ORDER.max(*k))[*k as usize - 1],
         }
+    }
+
+    /// Least-squares `g(i) − 1 ≈ Σ_{k=1..order} c_k u^k`, u = i/I_ref, of the start model's Le(i).
+    fn le_i_start(&self, order: u32) -> Vec<f64> {
+        let g = &self.base.le_i;
+        let n_c = order as usize;
+        if g.is_constant() || n_c == 0 {
+            return vec![0.0; n_c];
+        }
+        let n = 41;
+        let mut ata = nalgebra::DMatrix::<f64>::zeros(n_c, n_c);
+        let mut atb = nalgebra::DVector::<f64>::zeros(n_c);
+        for j in 0..n {
+            let u = LE_I_RANGE * (2.0 * j as f64 / (n - 1) as f64 - 1.0);
+            let y = g.value(u * self.i_ref_a) - 1.0;
+            for a in 0..n_c {
+                atb[a] += u.powi(a as i32 + 1) * y;
+                for b in 0..n_c {
+                    ata[(a, b)] += u.powi((a + b) as i32 + 2);
+                }
+            }
+        }
+        ata.lu()
+            .solve(&atb)
+            .map(|v| v.as_slice().to_vec())
+            .unwrap_or_else(|| vec![0.0; n_c])
     }
 
     /// Start values of all parameters.
@@ -254,6 +293,7 @@ impl ParamMap {
         let mut rest_scale = [1.0f64; 5];
         let mut shapes: [Option<Vec<f64>>; 5] = Default::default();
         let mut bf: Option<Vec<f64>> = None;
+        let mut le_i: Option<Vec<f64>> = None;
         let mut thermal = (1.0, 1.0);
         let mut creep_k = [1.0f64; 3];
         let mut creep_tau = [1.0f64; 3];
@@ -292,7 +332,25 @@ impl ParamMap {
                     }
                     b[*k as usize] = x;
                 }
+                Param::LeCurrent(k) => {
+                    let c = le_i.get_or_insert_with(|| self.le_i_start(LE_I_ORDER.max(*k)));
+                    if c.len() < *k as usize {
+                        c.resize(*k as usize, 0.0);
+                    }
+                    c[*k as usize - 1] = x;
+                }
             }
+        }
+        if let Some(c) = le_i {
+            let i_ref = self.i_ref_a;
+            let mut coeffs = vec![1.0];
+            coeffs.extend(
+                c.iter()
+                    .enumerate()
+                    .map(|(k, ck)| ck / i_ref.powi(k as i32 + 1)),
+            );
+            let r = LE_I_RANGE * i_ref;
+            s.le_i = Curve::polynomial(coeffs, (-r, r)).positive();
         }
         for c in CurveId::ALL {
             let idx = c as usize;
@@ -349,6 +407,14 @@ impl ParamMap {
             for i in 0..=40 {
                 let x = self.range_m.0 + (self.range_m.1 - self.range_m.0) * i as f64 / 40.0;
                 m = m.min(curve.value(x) / r);
+            }
+        }
+        // Le(i): g(i) and the incremental dψ/di = g + i·g' over the current range.
+        if !s.le_i.is_constant() {
+            for k in 0..=40 {
+                let i = LE_I_RANGE * self.i_ref_a * (2.0 * k as f64 / 40.0 - 1.0);
+                let (g, dg) = s.le_i.eval(i);
+                m = m.min(g).min(g + i * dg);
             }
         }
         m
@@ -416,13 +482,41 @@ pub fn effect_params(map: &mut ParamMap, effect: Effect) -> Vec<Param> {
                 Param::LogScale(Scalar::CreepTau(0)),
             ]
         }
-        // Le(i) is switched, not fitted (its curve is kept as given).
-        Effect::Reluctance | Effect::Doppler | Effect::BoxCompression | Effect::LeCurrent => {
-            Vec::new()
-        }
+        Effect::LeCurrent => (1..=LE_I_ORDER).map(Param::LeCurrent).collect(),
+        Effect::Reluctance | Effect::Doppler | Effect::BoxCompression => Vec::new(),
     }
 }
 
 fn shape_params(c: CurveId) -> Vec<Param> {
     (1..=shape_order(c)).map(|k| Param::Shape(c, k)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn le_i_round_trips_through_its_parameters() {
+        let mut base = crate::diagnose::synthetic::test_driver();
+        base.le_i = Curve::polynomial(vec![1.0, -0.05, -0.02], (-3.0, 3.0)).positive();
+        let mut map = ParamMap::new(base.clone(), Strengths::all(), (-4e-3, 4e-3), 2.0);
+        for p in effect_params(&mut map, Effect::LeCurrent) {
+            map.push(p);
+        }
+        // u = i/2 A: c1 = −0.05·2, c2 = −0.02·4.
+        let v = map.start_vector();
+        assert!(
+            (v[0] + 0.1).abs() < 1e-9 && (v[1] + 0.08).abs() < 1e-9,
+            "{v:?}"
+        );
+        let s = map.speaker(&v);
+        assert_eq!(s.le_i.rest(), 1.0);
+        for i in [-2.0, -0.7, 0.4, 2.1] {
+            assert!((s.le_i.value(i) - base.le_i.value(i)).abs() < 1e-9, "{i}");
+        }
+        // A changed coefficient changes g where it should: c2 → 0 leaves the odd part.
+        let s = map.speaker(&[v[0], 0.0]);
+        assert!((s.le_i.value(2.0) - (1.0 - 0.1)).abs() < 1e-9);
+        assert!(s.validate().is_ok());
+    }
 }

@@ -140,6 +140,26 @@ impl Recording {
             .map(|(_, d)| d.as_slice())
     }
 
+    /// The first `end` samples (a causal excerpt: simulating it gives the same
+    /// samples as simulating the whole recording).
+    pub fn prefix(&self, end: usize) -> Recording {
+        let end = end.min(self.len());
+        Recording {
+            sample_rate_hz: self.sample_rate_hz,
+            voltage: self.voltage[..end].to_vec(),
+            channels: self
+                .channels
+                .iter()
+                .map(|(c, d)| (*c, d[..end].to_vec()))
+                .collect(),
+            origin: format!(
+                "{} (first {:.2} s)",
+                self.origin,
+                end as f64 / self.sample_rate_hz
+            ),
+        }
+    }
+
     /// Voltage as `f32` for the engine.
     pub fn voltage_f32(&self) -> Vec<f32> {
         self.voltage.iter().map(|v| *v as f32).collect()
@@ -168,6 +188,18 @@ impl Mask {
         Mask {
             indices: (skip.min(n)..n)
                 .filter(|i| (i / block) % 2 == part % 2)
+                .collect(),
+        }
+    }
+
+    /// The samples before `end`.
+    pub fn before(&self, end: usize) -> Mask {
+        Mask {
+            indices: self
+                .indices
+                .iter()
+                .copied()
+                .take_while(|&i| i < end)
                 .collect(),
         }
     }
