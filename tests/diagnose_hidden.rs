@@ -51,6 +51,20 @@ fn run(
     d
 }
 
+/// `truth` measured with the standard parts, current and displacement; the
+/// diagnosis starts from `base` perturbed, every effect on.
+fn run_standard(truth: &Speaker, base: &Speaker) -> Diagnosis {
+    run(
+        truth,
+        Strengths::all(),
+        &perturbed(base),
+        Strengths::all(),
+        &parts(),
+        &XD,
+        None,
+    )
+}
+
 fn assert_found(d: &Diagnosis, key: &str) {
     let best = &d.candidates[0];
     assert_eq!(best.effect_key, key, "ranked first: {}", best.label);
@@ -79,15 +93,7 @@ fn hidden_le_of_x_is_found() {
     let base = synthetic::test_driver();
     let mut truth = base.clone();
     truth.le = synthetic::hidden_le_curve();
-    let d = run(
-        &truth,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&truth, &base);
     assert_found(&d, "le");
 }
 
@@ -100,15 +106,7 @@ fn hidden_le_of_i_is_found_and_fitted() {
     let base = synthetic::test_driver();
     let mut truth = base.clone();
     truth.le_i = Curve::polynomial(vec![1.0, -0.05, -0.02], (-3.0, 3.0)).positive();
-    let d = run(
-        &truth,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&truth, &base);
     assert_found(&d, "le_i");
     let (fitted, _) = d.candidates[0].fitted.as_ref().unwrap();
     let i_peak = d.candidates[0].i_peak_a;
@@ -143,15 +141,7 @@ fn hidden_kms_asymmetry_is_found() {
     let mut truth = base.clone();
     truth.kms =
         Curve::polynomial(vec![1500.0, 1500.0 * 40.0, 1500.0 * 0.02e6], (-6e-3, 6e-3)).positive();
-    let d = run(
-        &truth,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&truth, &base);
     assert_found(&d, "kms");
 }
 
@@ -160,15 +150,7 @@ fn hidden_flux_modulation_is_found() {
     let base = synthetic::test_driver();
     let mut truth = base.clone();
     truth.bf = Curve::polynomial(vec![-0.3], (-6e-3, 6e-3));
-    let d = run(
-        &truth,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&truth, &base);
     assert_found(&d, "bf");
 }
 
@@ -183,15 +165,7 @@ fn hidden_creep_is_found() {
             r_kg_per_s: k * 0.05,
         }],
     });
-    let d = run(
-        &truth,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&truth, &base);
     assert_found(&d, "creep");
 }
 
@@ -246,15 +220,7 @@ fn hidden_doppler_is_found_with_pressure() {
 #[test]
 fn control_with_nothing_hidden_claims_nothing() {
     let base = synthetic::test_driver();
-    let d = run(
-        &base,
-        Strengths::all(),
-        &perturbed(&base),
-        Strengths::all(),
-        &parts(),
-        &XD,
-        None,
-    );
+    let d = run_standard(&base, &base);
     assert_eq!(
         d.verdict.kind,
         VerdictKind::ModelRight,

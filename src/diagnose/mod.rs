@@ -9,7 +9,6 @@ pub mod story;
 pub mod synthetic;
 pub mod verdict;
 
-use crate::compare::{self, ratio_db};
 use crate::fit::params::{self, CurveId, Param, ParamMap};
 use crate::fit::recording::{Channel, Mask, Recording};
 use crate::fit::{self, lm, ChannelError, FitError, FitOptions};
@@ -171,20 +170,10 @@ fn richer_params(e: Effect) -> Vec<Param> {
 
 /// Noise floor of each channel, from the silences of the voltage.
 pub fn noise_floors(rec: &Recording) -> Vec<(Channel, Option<f64>)> {
-    let seg = compare::segment(
-        &rec.voltage,
-        rec.sample_rate_hz,
-        &compare::SegmentOptions::default(),
-    );
     rec.channels
         .iter()
-        .map(|(c, d)| {
-            (
-                *c,
-                compare::noise::noise_rms_from_silences(d, &seg.silences)
-                    .map(|n| ratio_db(n, compare::rms(d))),
-            )
-        })
+        .map(|(c, _)| *c)
+        .zip(fit::excerpt::noise_floors_db(rec))
         .collect()
 }
 

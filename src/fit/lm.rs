@@ -18,7 +18,9 @@
 //! coefficients), so one step `h` fits all.
 //!
 //! # Uncertainty
-//! `cov = σ²·(JᵀJ)⁻¹` with `σ² = Σr²/(m − n)` at the optimum. Residual
+//! `cov = σ²·(JᵀJ)⁻¹` with `σ² = Σr²/(m − n)` at the optimum, J the last
+//! Jacobian the optimiser formed (at most one accepted step before the
+//! optimum; a fresh one only when none was formed). Residual
 //! samples of a band-limited measurement are correlated, so these standard
 //! errors are a lower bound (optimistic by roughly √(samples per correlation
 //! length)); they rank which parameters the data determine.
