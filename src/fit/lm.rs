@@ -63,9 +63,6 @@ pub struct LmOptions {
     /// default 100 there; 1 here: normalised parameters are order 1 and a
     /// far first step can make the simulated driver diverge).
     pub stepbound: f64,
-    /// Most Jacobians (a polish from a good start: e.g. 2); `None`: no limit
-    /// beyond `max_evaluations`.
-    pub max_jacobians: Option<usize>,
 }
 
 impl Default for LmOptions {
@@ -75,7 +72,6 @@ impl Default for LmOptions {
             fd_step: 1e-5,
             tol: 1e-6,
             stepbound: 1.0,
-            max_jacobians: None,
         }
     }
 }
@@ -247,6 +243,18 @@ pub fn minimize<R: Residuals>(
     opts: &LmOptions,
     progress: &(dyn Fn(&Progress) + Sync),
 ) -> Option<LmOutcome> {
+    minimize_with_budget(target, p0, opts, None, progress)
+}
+
+/// [`minimize`] with at most `max_jacobians` Jacobians (a polish from a good
+/// start: e.g. 1); `None`: no limit beyond `opts.max_evaluations`.
+pub fn minimize_with_budget<R: Residuals>(
+    target: &R,
+    p0: &[f64],
+    opts: &LmOptions,
+    max_jacobians: Option<usize>,
+    progress: &(dyn Fn(&Progress) + Sync),
+) -> Option<LmOutcome> {
     let r0 = target.residuals(p0)?;
     let m = r0.len();
     let cost_start = 0.5 * r0.iter().map(|v| v * v).sum::<f64>();
@@ -270,7 +278,7 @@ pub fn minimize<R: Residuals>(
         counters: RefCell::new((1, 0, cost_start)),
         progress,
         m,
-        max_jacobians: opts.max_jacobians,
+        max_jacobians,
         last_jacobian: RefCell::new(None),
         budget_used: RefCell::new(false),
     };

@@ -336,6 +336,7 @@ fn run_lm(
     cfg: ProcessorConfig,
     opts: &FitOptions,
     lm_opts: &lm::LmOptions,
+    max_jacobians: Option<usize>,
     p0: &[f64],
     delays: &[f64],
     fit_delays: bool,
@@ -351,7 +352,8 @@ fn run_lm(
         obj.delay_params = true;
         p.extend(delays.iter().copied());
     }
-    let full = lm::minimize(&obj, &p, lm_opts, progress).ok_or(FitError::NoStart)?;
+    let full = lm::minimize_with_budget(&obj, &p, lm_opts, max_jacobians, progress)
+        .ok_or(FitError::NoStart)?;
     let n = p0.len();
     let delays = if fit_delays {
         full.params[n..].to_vec()
@@ -442,7 +444,7 @@ pub fn fit_stage(
             let sub = rec.prefix(end);
             let sub_mask = mask.before(end);
             let (out, d) = run_lm(
-                map, &sub, &sub_mask, iter_cfg, opts, &lm_opts, &p, &delays, fit_delays, &cb,
+                map, &sub, &sub_mask, iter_cfg, opts, &lm_opts, None, &p, &delays, fit_delays, &cb,
             )?;
             evaluations += out.evaluations;
             jacobians += out.jacobians;
@@ -491,21 +493,9 @@ pub fn fit_stage(
                 full_cfg
             }
         };
-        let polish_opts = lm::LmOptions {
-            max_jacobians: excerpt_used.as_ref().map(|_| opts.polish_jacobians),
-            ..lm_opts
-        };
+        let budget = excerpt_used.as_ref().map(|_| opts.polish_jacobians);
         let (o, d) = run_lm(
-            map,
-            rec,
-            mask,
-            cfg,
-            opts,
-            &polish_opts,
-            &p,
-            &delays,
-            fit_delays,
-            &cb,
+            map, rec, mask, cfg, opts, &lm_opts, budget, &p, &delays, fit_delays, &cb,
         )?;
         evaluations += o.evaluations;
         jacobians += o.jacobians;
