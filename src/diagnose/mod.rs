@@ -9,7 +9,6 @@ pub mod story;
 pub mod synthetic;
 pub mod verdict;
 
-use crate::compare::{self, ratio_db};
 use crate::fit::params::{self, CurveId, Param, ParamMap};
 use crate::fit::recording::{Channel, Mask, Recording};
 use crate::fit::{self, lm, ChannelError, FitError, FitOptions};
@@ -86,6 +85,8 @@ pub struct Candidate {
     pub significant: bool,
     /// Wall time of its fit, s.
     pub seconds: f64,
+    /// Peak measured current (A): the fitted Le(i) is defined over ±1.1 × this.
+    pub i_peak_a: f64,
     #[serde(skip)]
     /// The fitted model with this effect (for `fit --add`).
     pub fitted: Option<(Speaker, Strengths)>,
@@ -140,8 +141,7 @@ pub fn candidate_list(
                 !matches!(s.enclosure, crate::model::Enclosure::InfiniteBaffle)
             }
             Effect::Reluctance => !s.le.is_constant() || (s.has_l2r2() && !s.l2.is_constant()),
-            // Le(i) has no fitted parameterisation yet: not a candidate.
-            Effect::LeCurrent => false,
+            Effect::LeCurrent => has(Channel::Current),
             _ => true,
         };
         if !applicable {
@@ -170,20 +170,10 @@ fn richer_params(e: Effect) -> Vec<Param> {
 
 /// Noise floor of each channel, from the silences of the voltage.
 pub fn noise_floors(rec: &Recording) -> Vec<(Channel, Option<f64>)> {
-    let seg = compare::segment(
-        &rec.voltage,
-        rec.sample_rate_hz,
-        &compare::SegmentOptions::default(),
-    );
     rec.channels
         .iter()
-        .map(|(c, d)| {
-            (
-                *c,
-                compare::noise::noise_rms_from_silences(d, &seg.silences)
-                    .map(|n| ratio_db(n, compare::rms(d))),
-            )
-        })
+        .map(|(c, _)| *c)
+        .zip(fit::excerpt::noise_floors_db(rec))
         .collect()
 }
 
@@ -213,7 +203,14 @@ pub fn diagnose(
         base_map.push(p);
     }
     let o = fit::fit_stage(
-        "base", &base_map, rec, &train, &test, &opts.fit, None, &quiet,
+        "base",
+        &base_map,
+        rec,
+        &train,
+        &test,
+        &opts.fit,
+        &fit::StageStart::ESTIMATE,
+        &quiet,
     )?;
     let (base_spk, delays, rep) = (o.speaker, o.delays_samples, o.report);
     let base_heldout = rep.after.clone();
@@ -254,7 +251,11 @@ pub fn diagnose(
                 &train,
                 &test,
                 &opts.fit,
-                Some(&delays),
+                // The candidates' own "before" is not reported: the base's stands in.
+                &fit::StageStart {
+                    delays: fit::Delays::Fixed(&delays),
+                    before: Some(&base_heldout),
+                },
                 &quiet,
             )?;
             let (spk, rep) = (o.speaker, o.report);
@@ -286,6 +287,7 @@ pub fn diagnose(
                 explained,
                 significant: score_db > opts.min_reduction_db,
                 seconds: t.elapsed().as_secs_f64(),
+                i_peak_a: i_peak,
                 fitted: Some((spk, map.strengths)),
             })
         })
