@@ -1,6 +1,10 @@
 //! Engine throughput: ns per sample and real-time factor at 48 kHz on one core, per preset,
 //! effect set and oversampling choice, with the error against a high-accuracy (32×) render
 //! beside each. Run: `cargo bench --bench engine`. Not a test: nothing is asserted.
+//!
+//! Each figure is the fastest of [`RUNS`] runs over one second of audio, with the median beside
+//! it: the minimum estimates the engine's own cost, the median shows what the machine's
+//! clock and neighbours made of it (on a shared VM the two can differ by 1.5×).
 
 use std::f64::consts::PI;
 use std::path::Path;
@@ -19,10 +23,13 @@ fn rel_db(a: &[Frame], b: &[Frame]) -> f64 {
     10.0 * (d / n).log10()
 }
 
+/// Timed runs per figure.
+const RUNS: usize = 7;
+
 fn main() {
-    let seconds = 2.0;
+    let seconds = 1.0;
     let n = (seconds * FS) as usize;
-    println!("| preset | effects | oversampling | internal rate | ns/sample (all outputs) | real-time factor | ns/sample (pressure only) | real-time factor | error vs 32x |");
+    println!("| preset | effects | oversampling | internal rate | ns/sample, all outputs: best (median) | real-time factor | ns/sample, pressure only: best (median) | real-time factor | error vs 32x |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for (preset, amp) in [("driver-a", 10.0), ("driver-b", 6.0), ("tweeter", 2.0)] {
         let spk = Speaker::from_preset_file(Path::new(&format!("presets/{preset}.toml"))).unwrap();
@@ -52,18 +59,19 @@ fn main() {
                     p.snap_controls();
                     p.set_outputs(outputs);
                     let mut out = vec![Frame::default(); n];
-                    // warm-up, then the best of three timed runs in 64-sample blocks
+                    // warm-up, then RUNS timed runs in 64-sample blocks
                     p.process(&input[..4800], &mut out[..4800]);
-                    let mut best = f64::INFINITY;
-                    for _ in 0..3 {
+                    let mut times = [0.0; RUNS];
+                    for t in &mut times {
                         p.reset();
                         let t0 = Instant::now();
                         for (i, o) in input.chunks(64).zip(out.chunks_mut(64)) {
                             p.process(i, o);
                         }
-                        best = best.min(t0.elapsed().as_secs_f64());
+                        *t = t0.elapsed().as_secs_f64();
                     }
-                    (best, p.oversampling_factor())
+                    times.sort_by(f64::total_cmp);
+                    ((times[0], times[RUNS / 2]), p.oversampling_factor())
                 };
                 let (all, factor) = time(&[
                     Output::Current,
@@ -73,13 +81,18 @@ fn main() {
                 ]);
                 let (pressure, _) = time(&[Output::Pressure]);
                 let rendered = render_offline(&spk, &cfg, strengths, &input).unwrap();
+                let ns = |t: f64| t / n as f64 * 1e9;
                 println!(
-                    "| {preset} | {label} | {os:?} | {} kHz | {:.0} | {:.0}x | {:.0} | {:.0}x | {:.1} dB |",
+                    "| {preset} | {label} | {os:?} | {} kHz | {:.0} ({:.0}) | {:.0}x ({:.0}x) | {:.0} ({:.0}) | {:.0}x ({:.0}x) | {:.1} dB |",
                     factor as f64 * FS / 1e3,
-                    all / n as f64 * 1e9,
-                    seconds / all,
-                    pressure / n as f64 * 1e9,
-                    seconds / pressure,
+                    ns(all.0),
+                    ns(all.1),
+                    seconds / all.0,
+                    seconds / all.1,
+                    ns(pressure.0),
+                    ns(pressure.1),
+                    seconds / pressure.0,
+                    seconds / pressure.1,
                     rel_db(&rendered, &reference)
                 );
             }

@@ -99,18 +99,26 @@ impl Default for FitOptions {
     }
 }
 
+/// A nonlinear stage whose mean channel error ends this much (dB) above the model it started
+/// from is rejected and that model kept.
+const STAGE_REJECT_DB: f64 = 0.5;
+
 /// An excerpt shorter than this fraction of the data is worth fitting first.
 const EXCERPT_WORTH: f64 = 0.8;
 
 /// Fraction of both excursion extremes an excerpt must reach when curves are fitted.
 const EXCERPT_COVERAGE: f64 = 0.75;
 
-/// Engine configuration used for fitting at `sample_rate_hz`.
+/// Engine configuration used for comparing and fitting at `sample_rate_hz`. The pressure
+/// includes the propagation delay `r/c`, as a microphone at the model's `mic_distance_m`
+/// records it and as `render` writes it by default: with Doppler on, the pressure without it
+/// is not a pure shift of the pressure with it (the cone position is read at the reception
+/// instant), so a nuisance delay cannot absorb the difference.
 pub fn engine_config(sample_rate_hz: f64, oversampling: Oversampling) -> ProcessorConfig {
     ProcessorConfig {
         sample_rate_hz,
         oversampling,
-        propagation_delay: false,
+        propagation_delay: true,
         smoothing_ms: 1.0,
     }
 }
@@ -659,12 +667,32 @@ pub fn fit_staged(
             },
             progress,
         )?;
-        stages.push(o.report);
-        spk = o.speaker;
-        delays = o.delays_samples;
-        gains = o.gains;
-        polys.extend(o.polys);
-        st = map2.strengths;
+        // The stage re-expresses the curves in its own families (polynomials over the
+        // covered range); when the model it was given already fits better than anything in
+        // those families, keep that model instead of a worse fit.
+        let mean_db =
+            |e: &[ChannelError]| e.iter().map(|c| c.error_db).sum::<f64>() / e.len().max(1) as f64;
+        let worse = before
+            .as_deref()
+            .is_some_and(|b| mean_db(&o.report.after) > mean_db(b) + STAGE_REJECT_DB);
+        let mut report = o.report;
+        if worse {
+            report.termination = format!(
+                "{}; rejected: its curve families fit worse than the input model \
+                 ({:.1} dB against {:.1} dB, mean over channels), the input model is kept",
+                report.termination,
+                mean_db(&report.after),
+                before.as_deref().map_or(f64::NAN, mean_db)
+            );
+            stages.push(report);
+        } else {
+            stages.push(report);
+            spk = o.speaker;
+            delays = o.delays_samples;
+            gains = o.gains;
+            polys.extend(o.polys);
+            st = map2.strengths;
+        }
     }
     check_physical(&spk, range)?;
     let nuisance = rec
