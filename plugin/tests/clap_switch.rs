@@ -5,8 +5,8 @@
 
 mod common;
 use common::reference::*;
+use common::signals::*;
 use common::*;
-use realfft::RealFftPlanner;
 use voicecoil::engine::{Output, Processor};
 use voicecoil::model::Strengths;
 use voicecoil_plugin::channel::{LINEAR_FADE_MS, LINEAR_SETTLE_MS};
@@ -14,37 +14,7 @@ use voicecoil_plugin::params::{Quality, PRESSURE_FULL_SCALE_PA};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
 
-const FS: f64 = 48_000.0;
 const BLOCK: usize = 256;
-/// "Click" band: above 5 kHz (see clap_toggles.rs).
-const HF_CUTOFF_HZ: f64 = 5_000.0;
-
-fn sine(f_hz: f64, amp: f64, n: usize) -> Vec<f32> {
-    (0..n)
-        .map(|i| (amp * (2.0 * std::f64::consts::PI * f_hz * i as f64 / FS).sin()) as f32)
-        .collect()
-}
-
-/// Energy above `HF_CUTOFF_HZ` of `x` (Hann-windowed).
-fn hf_energy(x: &[f32]) -> f64 {
-    let n = x.len();
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(n);
-    let mut buf: Vec<f64> = x
-        .iter()
-        .enumerate()
-        .map(|(i, v)| {
-            f64::from(*v) * (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n as f64).cos())
-        })
-        .collect();
-    let mut spec = fft.make_output_vec();
-    fft.process(&mut buf, &mut spec).unwrap();
-    spec.iter()
-        .enumerate()
-        .filter(|(k, _)| *k as f64 * FS / n as f64 > HF_CUTOFF_HZ)
-        .map(|(_, c)| c.norm_sqr())
-        .sum()
-}
 
 fn energy(x: &[f32]) -> f64 {
     x.iter().map(|v| f64::from(*v).powi(2)).sum()
