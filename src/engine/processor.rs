@@ -215,7 +215,8 @@ pub struct Processor {
     meter_state: MeterState,
     meters: Arc<Meters>,
     latency: usize,
-    /// The CPU runs the AVX2 variant of the per-sample loop.
+    /// The CPU runs the AVX2 variant of the per-sample loop (always false off x86-64).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     avx2: bool,
 }
 
