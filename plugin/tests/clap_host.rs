@@ -11,31 +11,6 @@ use voicecoil_plugin::params::{Quality, PRESSURE_FULL_SCALE_PA};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::{clap_param_id, processor_config};
 
-/// The frozen parameter ids (see plugin/src/params.rs).
-const FROZEN_IDS: [&str; 21] = [
-    "preset",
-    "drive_v",
-    "s_bl",
-    "s_kms",
-    "s_le",
-    "s_l2",
-    "s_r2",
-    "s_bf",
-    "s_reluctance",
-    "s_box",
-    "s_doppler",
-    "s_thermal",
-    "s_creep",
-    "s_le_i",
-    "shift_mm",
-    "signal",
-    "dist_only",
-    "out_gain",
-    "level_match",
-    "quality",
-    "enclosure",
-];
-
 fn tone(sample_rate_hz: f64, n: usize, parts: &[(f64, f64)]) -> Vec<f32> {
     (0..n)
         .map(|i| {

@@ -140,29 +140,7 @@ fn random_automation_never_produces_nan_or_fails() {
         state ^= state >> 27;
         state.wrapping_mul(0x2545_F491_4F6C_DD1D)
     };
-    let ids: Vec<&str> = vec![
-        "preset",
-        "drive_v",
-        "s_bl",
-        "s_kms",
-        "s_le",
-        "s_l2",
-        "s_r2",
-        "s_bf",
-        "s_reluctance",
-        "s_box",
-        "s_doppler",
-        "s_thermal",
-        "s_creep",
-        "s_le_i",
-        "shift_mm",
-        "signal",
-        "dist_only",
-        "out_gain",
-        "level_match",
-        "enclosure",
-        "quality",
-    ];
+    let ids: Vec<&str> = FROZEN_IDS.to_vec();
     let host = Host::load();
     let maxes: Vec<f64> = ids
         .iter()

@@ -508,6 +508,28 @@ pub fn run_sweep(
 }
 
 impl SweepTable {
+    /// The `(x, value)` points of the rows of one effect set, signal and component that `keep`
+    /// accepts, `point` giving each row's pair, sorted by x.
+    fn select(
+        &self,
+        effects: &str,
+        signal: &str,
+        component: &str,
+        keep: impl Fn(&Row) -> bool,
+        point: impl Fn(&Row) -> (f64, f64),
+    ) -> Vec<(f64, f64)> {
+        let mut v: Vec<(f64, f64)> = self
+            .rows
+            .iter()
+            .filter(|r| {
+                r.effects == effects && r.signal == signal && r.component == component && keep(r)
+            })
+            .map(point)
+            .collect();
+        v.sort_by(|a, b| a.0.total_cmp(&b.0));
+        v
+    }
+
     /// `(freq_hz, value)` of one curve: effect set, signal, component, at the level `level_v`
     /// (peak V of the swept tone, matched to 1e-9 relative), sorted by frequency.
     pub fn curve(
@@ -517,19 +539,13 @@ impl SweepTable {
         component: &str,
         level_v: f64,
     ) -> Vec<(f64, f64)> {
-        let mut v: Vec<(f64, f64)> = self
-            .rows
-            .iter()
-            .filter(|r| {
-                r.effects == effects
-                    && r.signal == signal
-                    && r.component == component
-                    && (r.level_v - level_v).abs() <= 1e-9 * level_v.abs().max(1e-12)
-            })
-            .map(|r| (r.freq_hz, r.value))
-            .collect();
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
-        v
+        self.select(
+            effects,
+            signal,
+            component,
+            |r| (r.level_v - level_v).abs() <= 1e-9 * level_v.abs().max(1e-12),
+            |r| (r.freq_hz, r.value),
+        )
     }
 
     /// `(level_v, value)` of one curve over levels at one frequency (matched to 1e-6 relative).
@@ -540,19 +556,13 @@ impl SweepTable {
         component: &str,
         freq_hz: f64,
     ) -> Vec<(f64, f64)> {
-        let mut v: Vec<(f64, f64)> = self
-            .rows
-            .iter()
-            .filter(|r| {
-                r.effects == effects
-                    && r.signal == signal
-                    && r.component == component
-                    && (r.freq_hz - freq_hz).abs() <= 1e-6 * freq_hz
-            })
-            .map(|r| (r.level_v, r.value))
-            .collect();
-        v.sort_by(|a, b| a.0.total_cmp(&b.0));
-        v
+        self.select(
+            effects,
+            signal,
+            component,
+            |r| (r.freq_hz - freq_hz).abs() <= 1e-6 * freq_hz,
+            |r| (r.level_v, r.value),
+        )
     }
 
     /// The distinct levels (V) in the table, ascending.

@@ -8,6 +8,31 @@
 pub mod reference;
 pub mod signals;
 
+/// The frozen parameter ids (see plugin/src/params.rs).
+pub const FROZEN_IDS: [&str; 21] = [
+    "preset",
+    "drive_v",
+    "s_bl",
+    "s_kms",
+    "s_le",
+    "s_l2",
+    "s_r2",
+    "s_bf",
+    "s_reluctance",
+    "s_box",
+    "s_doppler",
+    "s_thermal",
+    "s_creep",
+    "s_le_i",
+    "shift_mm",
+    "signal",
+    "dist_only",
+    "out_gain",
+    "level_match",
+    "quality",
+    "enclosure",
+];
+
 use clack_extensions::latency::PluginLatency;
 use clack_extensions::params::{ParamInfoBuffer, PluginParams};
 use clack_extensions::state::PluginState;
