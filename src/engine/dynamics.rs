@@ -21,7 +21,8 @@
 //!      M_AP·dq_p/dt = p_box − R_AP·q_p
 //! ```
 
-use super::lut::{CurrentLaw, Lut};
+use super::arith::mul_add;
+use super::lut::{Column, CurrentLaw, Lut};
 use crate::model::speaker::MAX_CREEP_ELEMENTS;
 use crate::model::{Effect, Enclosure, Speaker, EFFECT_COUNT, GAMMA_AIR, STATIC_PRESSURE_PA};
 
@@ -54,6 +55,26 @@ pub mod idx {
 /// The state vector.
 pub type State = [f64; N_STATE];
 
+/// Number of columns of [`Plant::lut`].
+pub const CURVE_COLUMNS: usize = 7;
+/// Column of each curve in [`Plant::lut`].
+pub mod col {
+    /// Kms(x) (N/m).
+    pub const KMS: usize = 0;
+    /// Le(x) (H).
+    pub const LE: usize = 1;
+    /// L2(x) (H).
+    pub const L2: usize = 2;
+    /// R2(x) (Ω).
+    pub const R2: usize = 3;
+    /// bf(x) (N/A²).
+    pub const BF: usize = 4;
+    /// 1/Le(x) (1/H).
+    pub const INV_LE: usize = 5;
+    /// 1/L2(x) (1/H; 0 where L2 is absent).
+    pub const INV_L2: usize = 6;
+}
+
 /// One air chamber with cooked constants.
 #[derive(Clone, Copy, Debug)]
 pub struct ChamberK {
@@ -80,16 +101,22 @@ impl ChamberK {
     /// dp/dt of the compliance pressure `p` for the volume flow `flow_out_m3_s` leaving the
     /// chamber, when the cone has enlarged the chamber by `sd_x_m3`; `s_box` blends the linear
     /// and the adiabatic law.
-    #[inline]
-    fn pressure_rate(&self, p: f64, flow_out_m3_s: f64, sd_x_m3: f64, s_box: f64) -> f64 {
-        let flow = flow_out_m3_s + p * self.leak_conductance;
+    #[inline(always)]
+    fn pressure_rate<const FUSED: bool>(
+        &self,
+        p: f64,
+        flow_out_m3_s: f64,
+        sd_x_m3: f64,
+        s_box: f64,
+    ) -> f64 {
+        let flow = mul_add::<FUSED>(p, self.leak_conductance, flow_out_m3_s);
         let linear = -flow * self.inv_compliance;
         if s_box == 0.0 {
             return linear;
         }
         let volume = (self.volume_m3 + sd_x_m3).max(0.05 * self.volume_m3);
         let adiabatic = -GAMMA_AIR * (STATIC_PRESSURE_PA + p) / volume * flow;
-        linear + s_box * (adiabatic - linear)
+        mul_add::<FUSED>(s_box, adiabatic - linear, linear)
     }
 }
 
@@ -119,8 +146,8 @@ pub struct Plant {
     pub sd_m2: f64,
     /// Rest values Kms(0) (N/m), Le(0) (H), L2(0) (H), R2(0) (Ω).
     pub rest: [f64; 4],
-    /// Rest values of the tabulated curves in table order (Kms, Le, L2, R2, bf).
-    pub rest_curves: [f64; 5],
+    /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, 1/Le, 1/L2).
+    pub rest_curves: [f64; CURVE_COLUMNS],
     /// Whether the L2 ∥ R2 branch exists.
     pub has_l2r2: bool,
     /// Whether bf(x) is non-zero anywhere.
@@ -137,8 +164,9 @@ pub struct Plant {
     pub coil_shift_m: f64,
     /// Bl(x) tabulated for the audio thread.
     pub bl_lut: Lut<1>,
-    /// Kms, Le, L2, R2, bf tabulated on one grid.
-    pub lut: Lut<5>,
+    /// Kms, Le, L2, R2, bf, 1/Le, 1/L2 tabulated on one grid (the reciprocals let the
+    /// current equations multiply instead of divide).
+    pub lut: Lut<CURVE_COLUMNS>,
     /// Le(i) current law, if the speaker has one.
     pub le_i: Option<CurrentLaw>,
 }
@@ -169,6 +197,7 @@ impl Plant {
             ),
         };
         let (bf_lo, bf_hi) = s.bf.min_max_in_range();
+        let inverse = |v: f64| if v == 0.0 { 0.0 } else { 1.0 / v };
         Plant {
             re_ohm: s.re_ohm,
             inv_mms: 1.0 / s.mms_kg,
@@ -181,6 +210,8 @@ impl Plant {
                 s.l2.rest(),
                 s.r2.rest(),
                 s.bf.rest(),
+                inverse(s.le.rest()),
+                inverse(s.l2.rest()),
             ],
             has_l2r2: s.has_l2r2(),
             has_bf: bf_lo != 0.0 || bf_hi != 0.0 || !s.bf.is_constant(),
@@ -196,7 +227,15 @@ impl Plant {
             acoustic,
             coil_shift_m: s.coil_shift_m,
             bl_lut: Lut::new([&s.bl]),
-            lut: Lut::new([&s.kms, &s.le, &s.l2, &s.r2, &s.bf]),
+            lut: Lut::with_columns([
+                Column::Value(s.kms.clone()),
+                Column::Value(s.le.clone()),
+                Column::Value(s.l2.clone()),
+                Column::Value(s.r2.clone()),
+                Column::Value(s.bf.clone()),
+                Column::Reciprocal(s.le.clone()),
+                Column::Reciprocal(s.l2.clone()),
+            ]),
             le_i: (!s.le_i.is_constant() || s.le_i.rest() != 1.0).then(|| CurrentLaw::new(&s.le_i)),
         }
     }
@@ -220,6 +259,8 @@ pub struct Controls {
     pub l2_rest: f64,
     /// R2(0) (Ω).
     pub r2_rest: f64,
+    /// 1/Le(0), 1/L2(0) (1/H; 0 for an absent L2).
+    pub inv_rest: [f64; 2],
     /// Whether any effect reads the Kms, Le, L2, R2, bf table (else its look-up is skipped:
     /// every blend then yields the rest value exactly).
     pub curves_on: bool,
@@ -237,6 +278,10 @@ impl Controls {
             le_rest: plant.rest[1],
             l2_rest: plant.rest[2],
             r2_rest: plant.rest[3],
+            inv_rest: [
+                plant.rest_curves[col::INV_LE],
+                plant.rest_curves[col::INV_L2],
+            ],
             curves_on: [
                 Effect::Kms,
                 Effect::Le,
@@ -256,10 +301,23 @@ impl Controls {
     }
 }
 
+/// `1/P` of a blended curve value `p` at strength `s`: the tabulated reciprocal `table` at full
+/// strength, the cooked `1/P(0)` when off, a division only in between (while a control ramps).
+#[inline(always)]
+fn reciprocal(p: f64, s: f64, table: f64, rest: f64) -> f64 {
+    if s == 1.0 {
+        table
+    } else if s == 0.0 {
+        rest
+    } else {
+        1.0 / p
+    }
+}
+
 /// Blends a curve value with its rest value: `P(0) + s·(P(x) − P(0))`, slope `s·P'(x)`.
-#[inline]
-fn blend(value: f64, slope: f64, rest: f64, s: f64) -> (f64, f64) {
-    (rest + s * (value - rest), s * slope)
+#[inline(always)]
+fn blend<const FUSED: bool>(value: f64, slope: f64, rest: f64, s: f64) -> (f64, f64) {
+    (mul_add::<FUSED>(s, value - rest, rest), s * slope)
 }
 
 /// Time derivative of the state, and `dq/dt` (m³/s²) of the radiating volume velocity
@@ -269,7 +327,19 @@ fn blend(value: f64, slope: f64, rest: f64, s: f64) -> (f64, f64) {
 /// guard catches.
 #[inline(always)]
 pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64) {
+    derivative_with::<false>(plant, c, z, u)
+}
+
+/// [`derivative`] with the multiply-adds fused or not ([`mul_add`]).
+#[inline(always)]
+pub fn derivative_with<const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    z: &State,
+    u: f64,
+) -> (State, f64) {
     use idx::*;
+    let fma = mul_add::<FUSED>;
     let (x, v, i, i2) = (z[X], z[V], z[I], z[I2]);
     let mut dz = [0.0; N_STATE];
 
@@ -277,44 +347,50 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
     let bl = if s_bl == 0.0 {
         c.bl_rest
     } else {
-        let ([b], _) = plant.bl_lut.eval(x + c.coil_shift_m);
-        c.bl_rest + s_bl * (b - c.bl_rest)
+        let ([b], _) = plant.bl_lut.eval_with::<FUSED>(x + c.coil_shift_m);
+        fma(s_bl, b - c.bl_rest, c.bl_rest)
     };
     // Kms, Le, L2, R2, bf at x in one table look-up.
     let (cv, cd) = if c.curves_on {
-        plant.lut.eval(x)
+        plant.lut.eval_with::<FUSED>(x)
     } else {
-        (plant.rest_curves, [0.0; 5])
+        (plant.rest_curves, [0.0; CURVE_COLUMNS])
     };
-    let (kms, _) = blend(cv[0], cd[0], c.kms_rest, c.s(Effect::Kms));
-    let (le, dle) = blend(cv[1], cd[1], c.le_rest, c.s(Effect::Le));
-    let bf = c.s(Effect::FluxModulation) * cv[4];
-    let re = plant.re_ohm * (1.0 + c.s(Effect::Heating) * plant.thermal[4] * z[TV]);
+    let (kms, _) = blend::<FUSED>(cv[col::KMS], cd[col::KMS], c.kms_rest, c.s(Effect::Kms));
+    let (le, dle) = blend::<FUSED>(cv[col::LE], cd[col::LE], c.le_rest, c.s(Effect::Le));
+    let bf = c.s(Effect::FluxModulation) * cv[col::BF];
+    let re = plant.re_ohm * fma(c.s(Effect::Heating) * plant.thermal[4], z[TV], 1.0);
 
     // Electrical branch (series Re, Le(x); L2(x) ∥ R2(x)).
     let (r2, i_r2, fm2) = if plant.has_l2r2 {
-        let (l2, dl2) = blend(cv[2], cd[2], c.l2_rest, c.s(Effect::L2));
-        let (r2, _) = blend(cv[3], cd[3], c.r2_rest, c.s(Effect::R2));
+        let (l2, dl2) = blend::<FUSED>(cv[col::L2], cd[col::L2], c.l2_rest, c.s(Effect::L2));
+        let (r2, _) = blend::<FUSED>(cv[col::R2], cd[col::R2], c.r2_rest, c.s(Effect::R2));
         let i_r2 = i - i2;
-        dz[I2] = (r2 * i_r2 - dl2 * v * i2) / l2;
+        let inv_l2 = reciprocal(l2, c.s(Effect::L2), cv[col::INV_L2], c.inv_rest[1]);
+        dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) * inv_l2;
         // Reluctance uses the curve's own slope (see below), not the blended one.
-        (r2, i_r2, 0.5 * i2 * i2 * cd[2])
+        (r2, i_r2, 0.5 * i2 * i2 * cd[col::L2])
     } else {
         (0.0, 0.0, 0.0)
     };
     // Inductance versus current (flux linkage ψ = Le(x)·g(i)·i): incremental inductance
     // Le·(g + i·g'), motional term Le'·g·i·v, co-energy Le·G(i) with G = ∫ g(j) j dj.
-    let (g, g_inc, co_energy) = match &plant.le_i {
+    let inv_le = reciprocal(le, c.s(Effect::Le), cv[col::INV_LE], c.inv_rest[0]);
+    let (g, inv_inductance, co_energy) = match &plant.le_i {
         Some(law) if c.s(Effect::LeCurrent) > 0.0 => {
             let s_li = c.s(Effect::LeCurrent);
             let (gv, dg, big) = law.eval(i);
             let g = 1.0 + s_li * (gv - 1.0);
             let half_i2 = 0.5 * i * i;
-            (g, g + s_li * dg * i, half_i2 + s_li * (big - half_i2))
+            let g_inc = g + s_li * dg * i;
+            (g, inv_le / g_inc, half_i2 + s_li * (big - half_i2))
         }
-        _ => (1.0, 1.0, 0.5 * i * i),
+        _ => (1.0, inv_le, 0.5 * i * i),
     };
-    dz[I] = (u - re * i - r2 * i_r2 - bl * v - dle * g * v * i) / (le * g_inc);
+    // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
+    let drive = fma(-re, i, u);
+    let losses = fma(bl, v, r2 * i_r2);
+    dz[I] = (drive - losses - dle * g * v * i) * inv_inductance;
 
     // Suspension with creep.
     let mut x_creep = 0.0;
@@ -324,13 +400,13 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
     let f_spring = kms * (x - x_creep);
     for k in 0..plant.creep_count {
         let (kc, inv_rc) = plant.creep[k];
-        dz[C0 + k] = (f_spring - kc * z[C0 + k]) * inv_rc;
+        dz[C0 + k] = fma(-kc, z[C0 + k], f_spring) * inv_rc;
     }
     let s_creep = c.s(Effect::Creep);
     let f_suspension = if s_creep == 1.0 {
         f_spring
     } else {
-        kms * (x - s_creep * x_creep)
+        kms * fma(-s_creep, x_creep, x)
     };
 
     // Acoustic load: pressure pushing the cone outwards, and the radiated dq/dt.
@@ -340,24 +416,24 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
         Acoustic::Baffle => (0.0, 0.0),
         Acoustic::Sealed(ch) => {
             let flow = sd * v;
-            dz[PB] = ch.pressure_rate(z[PB], flow, sd * x, s_box);
-            (z[PB] - ch.absorption * flow, 0.0)
+            dz[PB] = ch.pressure_rate::<FUSED>(z[PB], flow, sd * x, s_box);
+            (fma(-ch.absorption, flow, z[PB]), 0.0)
         }
         Acoustic::Vented(ch, inv_map, rap) => {
-            let flow = sd * v + z[QP];
-            dz[PB] = ch.pressure_rate(z[PB], flow, sd * x, s_box);
-            let p_box = z[PB] - ch.absorption * flow;
-            dz[QP] = (p_box - rap * z[QP]) * inv_map;
+            let flow = fma(sd, v, z[QP]);
+            dz[PB] = ch.pressure_rate::<FUSED>(z[PB], flow, sd * x, s_box);
+            let p_box = fma(-ch.absorption, flow, z[PB]);
+            dz[QP] = fma(-rap, z[QP], p_box) * inv_map;
             (p_box, dz[QP])
         }
         Acoustic::Bandpass(rear, front, inv_map, rap) => {
             let rear_flow = sd * v;
-            dz[PR] = rear.pressure_rate(z[PR], rear_flow, sd * x, s_box);
-            let p_rear = z[PR] - rear.absorption * rear_flow;
-            let front_flow = z[QP] - sd * v;
-            dz[PB] = front.pressure_rate(z[PB], front_flow, -sd * x, s_box);
-            let p_front = z[PB] - front.absorption * front_flow;
-            dz[QP] = (p_front - rap * z[QP]) * inv_map;
+            dz[PR] = rear.pressure_rate::<FUSED>(z[PR], rear_flow, sd * x, s_box);
+            let p_rear = fma(-rear.absorption, rear_flow, z[PR]);
+            let front_flow = fma(-sd, v, z[QP]);
+            dz[PB] = front.pressure_rate::<FUSED>(z[PB], front_flow, -sd * x, s_box);
+            let p_front = fma(-front.absorption, front_flow, z[PB]);
+            dz[QP] = fma(-rap, z[QP], p_front) * inv_map;
             (p_rear - p_front, dz[QP])
         }
     };
@@ -367,21 +443,22 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
     // themselves, so that "reluctance alone" (the paper's separated nonlinearity, every other
     // parameter at rest) is the force of the real curves; with Le(x), L2(x) and the
     // reluctance force all on, the model is conservative (tests/engine_numerics.rs).
-    let f_reluctance = c.s(Effect::Reluctance) * (co_energy * cd[1] + fm2);
-    let force = (bl + bf * i) * i + f_reluctance - f_suspension - plant.rms * v + sd * p_cone;
+    let f_reluctance = c.s(Effect::Reluctance) * fma(co_energy, cd[col::LE], fm2);
+    let f_motor = fma(fma(bf, i, bl), i, f_reluctance);
+    let f_load = fma(-plant.rms, v, fma(sd, p_cone, -f_suspension));
     dz[X] = v;
-    dz[V] = force * plant.inv_mms;
+    dz[V] = (f_motor + f_load) * plant.inv_mms;
 
     // Thermal circuit (paper Fig. 2).
     let [g_tv, inv_ctv, g_tm, inv_ctm, _] = plant.thermal;
-    let power = re * i * i + r2 * i_r2 * i_r2;
+    let power = fma(re * i, i, r2 * i_r2 * i_r2);
     let flow_vm = (z[TV] - z[TM]) * g_tv;
     dz[TV] = (power - flow_vm) * inv_ctv;
-    dz[TM] = (flow_vm - z[TM] * g_tm) * inv_ctm;
+    dz[TM] = fma(-z[TM], g_tm, flow_vm) * inv_ctm;
 
     let q_dot = match plant.acoustic {
         Acoustic::Bandpass(..) => port_accel,
-        _ => sd * dz[V] + port_accel,
+        _ => fma(sd, dz[V], port_accel),
     };
     (dz, q_dot)
 }

@@ -4,13 +4,14 @@
 //!
 //! Real-time contract: [`rk4_step`] never allocates or panics.
 
-use super::dynamics::{derivative, Controls, Plant, State, N_STATE};
+use super::arith::mul_add;
+use super::dynamics::{derivative_with, Controls, Plant, State, N_STATE};
 
 #[inline(always)]
-fn axpy(z: &State, h: f64, k: &State) -> State {
+fn axpy<const FUSED: bool>(z: &State, h: f64, k: &State) -> State {
     let mut out = *z;
     for n in 0..N_STATE {
-        out[n] += h * k[n];
+        out[n] = mul_add::<FUSED>(h, k[n], z[n]);
     }
     out
 }
@@ -27,14 +28,30 @@ pub fn rk4_step(
     u_end: f64,
     h_s: f64,
 ) -> (State, f64) {
-    let (k1, q_dot) = derivative(plant, controls, z, u_start);
-    let (k2, _) = derivative(plant, controls, &axpy(z, 0.5 * h_s, &k1), u_mid);
-    let (k3, _) = derivative(plant, controls, &axpy(z, 0.5 * h_s, &k2), u_mid);
-    let (k4, _) = derivative(plant, controls, &axpy(z, h_s, &k3), u_end);
+    rk4_step_with::<false>(plant, controls, z, u_start, u_mid, u_end, h_s)
+}
+
+/// [`rk4_step`] with the multiply-adds fused or not ([`mul_add`]).
+#[inline(always)]
+pub fn rk4_step_with<const FUSED: bool>(
+    plant: &Plant,
+    controls: &Controls,
+    z: &State,
+    u_start: f64,
+    u_mid: f64,
+    u_end: f64,
+    h_s: f64,
+) -> (State, f64) {
+    let (p, c) = (plant, controls);
+    let (k1, q_dot) = derivative_with::<FUSED>(p, c, z, u_start);
+    let (k2, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, 0.5 * h_s, &k1), u_mid);
+    let (k3, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, 0.5 * h_s, &k2), u_mid);
+    let (k4, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, h_s, &k3), u_end);
     let mut out = *z;
     let w = h_s / 6.0;
     for n in 0..N_STATE {
-        out[n] += w * (k1[n] + 2.0 * (k2[n] + k3[n]) + k4[n]);
+        let sum = mul_add::<FUSED>(2.0, k2[n] + k3[n], k1[n] + k4[n]);
+        out[n] = mul_add::<FUSED>(w, sum, z[n]);
     }
     (out, q_dot)
 }

@@ -9,6 +9,7 @@
 //!
 //! Real-time contract: [`Lut::eval`] never allocates or panics.
 
+use super::arith::mul_add;
 use crate::model::Curve;
 
 /// Number of grid intervals.
@@ -23,6 +24,39 @@ struct Cell<const C: usize> {
     slope: [[f64; C]; 3],
 }
 
+/// What one table column holds: a curve, or the reciprocal of one (so that the audio loop
+/// multiplies instead of dividing).
+#[derive(Clone, Debug)]
+pub enum Column {
+    /// The curve `P(x)` itself.
+    Value(Curve),
+    /// `1/P(x)`, slope `−P'/P²`; a curve that is zero there (an absent element) gives 0.
+    Reciprocal(Curve),
+}
+
+impl Column {
+    /// Value and slope (per metre) at `x_m`, exact (not tabulated).
+    fn eval(&self, x_m: f64) -> (f64, f64) {
+        match self {
+            Column::Value(c) => c.eval(x_m),
+            Column::Reciprocal(c) => {
+                let (v, s) = c.eval(x_m);
+                if v == 0.0 {
+                    (0.0, 0.0)
+                } else {
+                    (1.0 / v, -s / (v * v))
+                }
+            }
+        }
+    }
+
+    fn range_m(&self) -> (f64, f64) {
+        match self {
+            Column::Value(c) | Column::Reciprocal(c) => c.range_m(),
+        }
+    }
+}
+
 /// `C` curves on one grid.
 #[derive(Clone, Debug)]
 pub struct Lut<const C: usize> {
@@ -32,13 +66,19 @@ pub struct Lut<const C: usize> {
     inv_h: f64,
     /// The Hermite cubic of each interval (knot values and slopes of the exact curves).
     cells: Box<[Cell<C>; LUT_INTERVALS]>,
-    curves: Vec<Curve>,
+    columns: Vec<Column>,
 }
 
 impl<const C: usize> Lut<C> {
     /// Tabulates `curves` over the union of their data ranges (±20 mm when all are constant).
     /// Allocates.
     pub fn new(curves: [&Curve; C]) -> Lut<C> {
+        Lut::with_columns(curves.map(|c| Column::Value(c.clone())))
+    }
+
+    /// Tabulates `columns` over the union of their data ranges (±20 mm when all are
+    /// constant). Allocates.
+    pub fn with_columns(curves: [Column; C]) -> Lut<C> {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for c in &curves {
             let (a, b) = c.range_m();
@@ -58,10 +98,12 @@ impl<const C: usize> Lut<C> {
         let knots: Vec<[(f64, f64); C]> = (0..=LUT_INTERVALS)
             .map(|k| {
                 let x = lo + h * k as f64;
-                curves.map(|c| {
+                let mut knot = [(0.0, 0.0); C];
+                for (k, c) in knot.iter_mut().zip(&curves) {
                     let (v, s) = c.eval(x);
-                    (v, s * h)
-                })
+                    *k = (v, s * h);
+                }
+                knot
             })
             .collect();
         let cells: Vec<Cell<C>> = (0..LUT_INTERVALS)
@@ -98,18 +140,24 @@ impl<const C: usize> Lut<C> {
             h,
             inv_h,
             cells,
-            curves: curves.iter().map(|c| (*c).clone()).collect(),
+            columns: curves.into_iter().collect(),
         }
     }
 
     /// Values and slopes (unit per metre) of every curve at `x_m`.
     #[inline(always)]
     pub fn eval(&self, x_m: f64) -> ([f64; C], [f64; C]) {
+        self.eval_with::<false>(x_m)
+    }
+
+    /// [`Lut::eval`] with the multiply-adds fused or not ([`mul_add`]).
+    #[inline(always)]
+    pub fn eval_with<const FUSED: bool>(&self, x_m: f64) -> ([f64; C], [f64; C]) {
         let mut v = [0.0; C];
         let mut d = [0.0; C];
         // NaN takes the exact path, whose result is NaN (caught by the guard).
         if x_m.is_nan() || x_m < self.x0 || x_m > self.x1 {
-            for (j, c) in self.curves.iter().enumerate() {
+            for (j, c) in self.columns.iter().enumerate() {
                 (v[j], d[j]) = c.eval(x_m);
             }
             return (v, d);
@@ -122,9 +170,14 @@ impl<const C: usize> Lut<C> {
         let cell = &self.cells[k];
         let [a0, a1, a2, a3] = &cell.value;
         let [b0, b1, b2] = &cell.slope;
+        let t2 = t * t;
         for j in 0..C {
-            v[j] = a0[j] + t * (a1[j] + t * (a2[j] + t * a3[j]));
-            d[j] = b0[j] + t * (b1[j] + t * b2[j]);
+            // Estrin's scheme, (a0 + t·a1) + t²·(a2 + t·a3): two independent halves, so the
+            // value is ready two multiply-adds after t (Horner needs three in a row).
+            let low = mul_add::<FUSED>(t, a1[j], a0[j]);
+            let high = mul_add::<FUSED>(t, a3[j], a2[j]);
+            v[j] = mul_add::<FUSED>(t2, high, low);
+            d[j] = mul_add::<FUSED>(t, mul_add::<FUSED>(t, b2[j], b1[j]), b0[j]);
         }
         (v, d)
     }
@@ -138,6 +191,37 @@ impl<const C: usize> Lut<C> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn reciprocal_column_is_one_over_the_curve() {
+        let le = Curve::table(
+            vec![-0.01, -0.003, 0.0, 0.005, 0.01],
+            vec![1.6e-3, 1.2e-3, 1.0e-3, 0.8e-3, 0.6e-3],
+        )
+        .positive();
+        let lut = Lut::with_columns([Column::Value(le.clone()), Column::Reciprocal(le.clone())]);
+        for k in 0..=300 {
+            let x = -0.013 + 0.026 * k as f64 / 300.0;
+            let (v, d) = lut.eval(x);
+            let (ve, de) = le.eval(x);
+            assert!(
+                (v[1] * ve - 1.0).abs() <= 1e-9,
+                "1/Le at {x}: {} vs {}",
+                v[1],
+                1.0 / ve
+            );
+            let want = -de / (ve * ve);
+            assert!(
+                (d[1] - want).abs() <= 1e-5 * want.abs().max(1.0),
+                "slope at {x}"
+            );
+            assert!((v[0] - ve).abs() <= 1e-9 * ve);
+        }
+        // An absent element (zero curve) tabulates as 0, not infinity.
+        let zero = Curve::constant(0.0);
+        let lut = Lut::with_columns([Column::Reciprocal(zero)]);
+        assert_eq!(lut.eval(0.001).0, [0.0]);
+    }
 
     #[test]
     fn matches_the_exact_curves_inside_and_outside_the_grid() {

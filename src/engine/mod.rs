@@ -5,6 +5,7 @@
 //! step, [`stability`] the choice of the internal rate, [`oversample`] the anti-alias
 //! filters, [`doppler`] the variable delay of the radiated pressure.
 
+pub mod arith;
 pub mod doppler;
 pub mod dynamics;
 pub mod integrator;

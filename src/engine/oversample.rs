@@ -10,9 +10,12 @@
 //!   nothing to stop) it is a pure delay of the same length.
 //!
 //! Both are block-size invariant and never allocate after construction. The kernels are written
-//! so that every output is one fixed sequence of operations; on CPUs with AVX2 the same
-//! sequence runs four channels or phases per instruction (bit-identical results; the
-//! processor dispatches once per block, see `Processor::process`).
+//! so that every output is one fixed sequence of operations; on CPUs with AVX2 and FMA the same
+//! sequence runs four channels or phases per instruction with fused multiply-adds (equal to
+//! the portable build to rounding; the processor dispatches once per block, see
+//! `Processor::process`).
+
+use super::arith::mul_add;
 
 /// Taps per polyphase branch of the upsampler (even: integer host-sample delay).
 pub const UP_TAPS_PER_PHASE: usize = 32;
@@ -85,7 +88,7 @@ const UP_WINDOW: usize = UP_TAPS_PER_PHASE + 1;
 /// All phases of the upsampler for one input window (newest sample first): two interleaved
 /// partial sums per phase (even and odd history samples), summed at the end.
 #[inline(always)]
-fn up_kernel<const R: usize>(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+fn up_kernel<const R: usize, const FUSED: bool>(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     let mut even = [0.0; R];
     let mut odd = [0.0; R];
     let pairs = UP_WINDOW / 2;
@@ -95,15 +98,15 @@ fn up_kernel<const R: usize>(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
         let c0 = &coeffs[2 * k * R..2 * k * R + R];
         let c1 = &coeffs[(2 * k + 1) * R..(2 * k + 1) * R + R];
         for j in 0..R {
-            even[j] += c0[j] * x0;
-            odd[j] += c1[j] * x1;
+            even[j] = mul_add::<FUSED>(c0[j], x0, even[j]);
+            odd[j] = mul_add::<FUSED>(c1[j], x1, odd[j]);
         }
     }
     if UP_WINDOW % 2 == 1 {
         let x = window[UP_WINDOW - 1];
         let c = &coeffs[(UP_WINDOW - 1) * R..UP_WINDOW * R];
         for j in 0..R {
-            even[j] += c[j] * x;
+            even[j] = mul_add::<FUSED>(c[j], x, even[j]);
         }
     }
     for (j, o) in out.iter_mut().take(R).enumerate() {
@@ -113,25 +116,25 @@ fn up_kernel<const R: usize>(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
 
 /// [`up_kernel`] for a ratio only known at run time (large ratios).
 #[inline(always)]
-fn up_kernel_any(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+fn up_kernel_any<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     let out = &mut out[..ratio];
     out.iter_mut().for_each(|o| *o = 0.0);
     for (k, x) in window.iter().take(UP_WINDOW).enumerate() {
         let c = &coeffs[k * ratio..(k + 1) * ratio];
         for (o, h) in out.iter_mut().zip(c) {
-            *o += h * x;
+            *o = mul_add::<FUSED>(*h, *x, *o);
         }
     }
 }
 
 #[inline(always)]
-fn up_dispatch(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+fn up_dispatch<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     match ratio {
-        2 => up_kernel::<2>(coeffs, window, out),
-        4 => up_kernel::<4>(coeffs, window, out),
-        8 => up_kernel::<8>(coeffs, window, out),
-        16 => up_kernel::<16>(coeffs, window, out),
-        _ => up_kernel_any(ratio, coeffs, window, out),
+        2 => up_kernel::<2, FUSED>(coeffs, window, out),
+        4 => up_kernel::<4, FUSED>(coeffs, window, out),
+        8 => up_kernel::<8, FUSED>(coeffs, window, out),
+        16 => up_kernel::<16, FUSED>(coeffs, window, out),
+        _ => up_kernel_any::<FUSED>(ratio, coeffs, window, out),
     }
 }
 
@@ -159,6 +162,12 @@ impl Upsampler {
     /// (`out.len() >= ratio`). Never allocates.
     #[inline(always)]
     pub fn push(&mut self, sample: f64, out: &mut [f64]) {
+        self.push_with::<false>(sample, out);
+    }
+
+    /// [`Upsampler::push`] with the multiply-adds fused or not ([`mul_add`]).
+    #[inline(always)]
+    pub fn push_with<const FUSED: bool>(&mut self, sample: f64, out: &mut [f64]) {
         // Newest sample at history[pos] and history[pos + W]; window = history[pos..pos+W],
         // ordered newest first.
         self.pos = if self.pos == 0 {
@@ -169,7 +178,7 @@ impl Upsampler {
         self.history[self.pos] = sample;
         self.history[self.pos + UP_WINDOW] = sample;
         let window = &self.history[self.pos..self.pos + UP_WINDOW];
-        up_dispatch(self.ratio, &self.coeffs, window, out);
+        up_dispatch::<FUSED>(self.ratio, &self.coeffs, window, out);
     }
 }
 
@@ -209,7 +218,7 @@ fn fold_parts<'a>(
 
 /// Four interleaved partial sums per channel (tap pairs k mod 4), in a fixed order.
 #[inline(always)]
-fn dec_kernel(half_taps: &[f64], window: &[Channels]) -> Channels {
+fn dec_kernel<const FUSED: bool>(half_taps: &[f64], window: &[Channels]) -> Channels {
     let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
     let mut acc = [[0.0; DECIMATED_CHANNELS]; 4];
     let quads = h
@@ -220,7 +229,7 @@ fn dec_kernel(half_taps: &[f64], window: &[Channels]) -> Channels {
         for l in 0..4 {
             let (f0, f1) = (&fq[l], &gq[3 - l]);
             for c in 0..DECIMATED_CHANNELS {
-                acc[l][c] += hq[l] * (f0[c] + f1[c]);
+                acc[l][c] = mul_add::<FUSED>(hq[l], f0[c] + f1[c], acc[l][c]);
             }
         }
     }
@@ -228,19 +237,20 @@ fn dec_kernel(half_taps: &[f64], window: &[Channels]) -> Channels {
     for k in done..h.len() {
         let (f0, f1) = (&head[k], &tail[tail.len() - 1 - k]);
         for c in 0..DECIMATED_CHANNELS {
-            acc[0][c] += h[k] * (f0[c] + f1[c]);
+            acc[0][c] = mul_add::<FUSED>(h[k], f0[c] + f1[c], acc[0][c]);
         }
     }
     let mut out = [0.0; DECIMATED_CHANNELS];
     for c in 0..DECIMATED_CHANNELS {
-        out[c] = ((acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c])) + h_mid * f_mid[c];
+        let sum = (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]);
+        out[c] = mul_add::<FUSED>(h_mid, f_mid[c], sum);
     }
     out
 }
 
 /// One channel of [`dec_kernel`], the same operations in the same order.
 #[inline(always)]
-fn dec_kernel_one(half_taps: &[f64], window: &[Channels], c: usize) -> f64 {
+fn dec_kernel_one<const FUSED: bool>(half_taps: &[f64], window: &[Channels], c: usize) -> f64 {
     let c = c.min(DECIMATED_CHANNELS - 1);
     let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
     let mut acc = [0.0; 4];
@@ -250,14 +260,14 @@ fn dec_kernel_one(half_taps: &[f64], window: &[Channels], c: usize) -> f64 {
         .zip(tail.rchunks_exact(4));
     for ((hq, fq), gq) in quads {
         for l in 0..4 {
-            acc[l] += hq[l] * (fq[l][c] + gq[3 - l][c]);
+            acc[l] = mul_add::<FUSED>(hq[l], fq[l][c] + gq[3 - l][c], acc[l]);
         }
     }
     let done = h.len() / 4 * 4;
     for k in done..h.len() {
-        acc[0] += h[k] * (head[k][c] + tail[tail.len() - 1 - k][c]);
+        acc[0] = mul_add::<FUSED>(h[k], head[k][c] + tail[tail.len() - 1 - k][c], acc[0]);
     }
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + h_mid * f_mid[c]
+    mul_add::<FUSED>(h_mid, f_mid[c], (acc[0] + acc[1]) + (acc[2] + acc[3]))
 }
 
 impl Decimator {
@@ -304,16 +314,25 @@ impl Decimator {
     /// (the others are 0). Never allocates.
     #[inline(always)]
     pub fn output_masked(&self, mask: [bool; DECIMATED_CHANNELS]) -> Channels {
+        self.output_masked_with::<false>(mask)
+    }
+
+    /// [`Decimator::output_masked`] with the multiply-adds fused or not ([`mul_add`]).
+    #[inline(always)]
+    pub fn output_masked_with<const FUSED: bool>(
+        &self,
+        mask: [bool; DECIMATED_CHANNELS],
+    ) -> Channels {
         let window = &self.history[self.pos..self.pos + self.len];
         let mut out = if self.bypass {
             window[self.len / 2]
         } else if mask.iter().filter(|m| **m).count() == 1 {
             let c = mask.iter().position(|m| *m).unwrap_or(0);
             let mut one = [0.0; DECIMATED_CHANNELS];
-            one[c] = dec_kernel_one(&self.half_taps, window, c);
+            one[c] = dec_kernel_one::<FUSED>(&self.half_taps, window, c);
             one
         } else {
-            dec_kernel(&self.half_taps, window)
+            dec_kernel::<FUSED>(&self.half_taps, window)
         };
         for (o, m) in out.iter_mut().zip(mask) {
             if !m {

@@ -13,7 +13,7 @@
 
 use super::doppler::DelayLine;
 use super::dynamics::{idx, Controls, Plant, State, N_STATE};
-use super::integrator::rk4_step;
+use super::integrator::rk4_step_with;
 use super::meters::{MeterState, Meters};
 use super::oversample::{
     Decimator, Upsampler, DECIMATED_CHANNELS, DOWN_TAPS_PER_PHASE, UP_TAPS_PER_PHASE,
@@ -215,16 +215,16 @@ pub struct Processor {
     meter_state: MeterState,
     meters: Arc<Meters>,
     latency: usize,
-    /// The CPU runs the AVX2 variant of the per-sample loop (always false off x86-64).
+    /// The CPU runs the AVX2 + FMA variant of the per-sample loop (always false off x86-64).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    avx2: bool,
+    fused: bool,
 }
 
-/// Whether this CPU supports AVX2 (x86-64 only; detected once per processor).
-fn has_avx2() -> bool {
+/// Whether this CPU supports AVX2 and FMA (x86-64 only; detected once per processor).
+fn has_avx2_fma() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2")
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -332,7 +332,7 @@ impl Processor {
             meter_state: MeterState::new(fs),
             meters: Arc::new(Meters::default()),
             latency,
-            avx2: has_avx2(),
+            fused: has_avx2_fma(),
             plant,
         };
         p.recook();
@@ -471,38 +471,39 @@ impl Processor {
     /// counts). Never allocates, locks or panics; outputs are always finite.
     pub fn process(&mut self, input: &[f32], out: &mut [Frame]) {
         #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: AVX2 was detected on this CPU when the processor was built.
-            unsafe { self.process_avx2(input, out) };
+        if self.fused {
+            // SAFETY: AVX2 and FMA were detected on this CPU when the processor was built.
+            unsafe { self.process_avx2_fma(input, out) };
             self.meter_state.publish(&self.meters);
             return;
         }
-        self.process_samples(input, out);
+        self.process_samples::<false>(input, out);
         self.meter_state.publish(&self.meters);
     }
 
-    /// [`Processor::process_samples`] compiled for AVX2: the same operations in the same order
-    /// (no fused multiply-add), so the output is bit-identical; the filters, the state
-    /// updates and the curve look-ups run several lanes per instruction.
+    /// [`Processor::process_samples`] compiled for AVX2 and FMA: the same operations in the
+    /// same order with every multiply-add fused (one rounding instead of two), so the output
+    /// equals the portable build's to rounding; the filters, the state updates and the curve
+    /// look-ups run several lanes per instruction.
     ///
     /// # Safety
-    /// The CPU must support AVX2.
+    /// The CPU must support AVX2 and FMA.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn process_avx2(&mut self, input: &[f32], out: &mut [Frame]) {
-        self.process_samples(input, out);
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn process_avx2_fma(&mut self, input: &[f32], out: &mut [Frame]) {
+        self.process_samples::<true>(input, out);
     }
 
     /// The per-sample loop; inlined, with everything it calls, into both variants.
     #[inline(always)]
-    fn process_samples(&mut self, input: &[f32], out: &mut [Frame]) {
+    fn process_samples<const FUSED: bool>(&mut self, input: &[f32], out: &mut [Frame]) {
         for (x, frame) in input.iter().zip(out.iter_mut()) {
-            *frame = self.tick(*x as f64);
+            *frame = self.tick::<FUSED>(*x as f64);
         }
     }
 
     #[inline(always)]
-    fn tick(&mut self, input: f64) -> Frame {
+    fn tick<const FUSED: bool>(&mut self, input: f64) -> Frame {
         let gain = self.drive.next_value();
         if self.moving_samples > 0 {
             self.moving_samples -= 1;
@@ -519,13 +520,13 @@ impl Processor {
             0.0
         };
         let mut up_buf = std::mem::take(&mut self.up_buf);
-        self.up.push(u, &mut up_buf);
+        self.up.push_with::<FUSED>(u, &mut up_buf);
         let m = self.factor;
         let mut emitted = [0.0; DECIMATED_CHANNELS];
         // Step s = M·n − 1 uses the carried half-step values, then steps M·n … M·n + M − 2.
-        self.step(self.carry[0], self.carry[1], up_buf[0], &mut emitted);
+        self.step::<FUSED>(self.carry[0], self.carry[1], up_buf[0], &mut emitted);
         for k in 0..m - 1 {
-            self.step(
+            self.step::<FUSED>(
                 up_buf[2 * k],
                 up_buf[2 * k + 1],
                 up_buf[2 * k + 2],
@@ -569,9 +570,16 @@ impl Processor {
 
     /// One internal step from the current state; records the state at the step's start.
     #[inline(always)]
-    fn step(&mut self, u0: f64, uh: f64, u1: f64, emitted: &mut [f64; DECIMATED_CHANNELS]) {
+    fn step<const FUSED: bool>(
+        &mut self,
+        u0: f64,
+        uh: f64,
+        u1: f64,
+        emitted: &mut [f64; DECIMATED_CHANNELS],
+    ) {
         let z = self.z;
-        let (next, q_dot) = rk4_step(&self.plant, &self.controls, &z, u0, uh, u1, self.step_s);
+        let (p, c, h) = (&self.plant, &self.controls, self.step_s);
+        let (next, q_dot) = rk4_step_with::<FUSED>(p, c, &z, u0, uh, u1, h);
         self.line.push(q_dot);
         let doppler = self.controls.strength[Effect::Doppler.index()];
         let x_doppler = (doppler * z[idx::X]).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
@@ -584,7 +592,7 @@ impl Processor {
         frame[CH_P] = pressure;
         self.dec.push(frame);
         if self.phase == 0 {
-            *emitted = self.dec.output_masked(self.outputs);
+            *emitted = self.dec.output_masked_with::<FUSED>(self.outputs);
             self.emitted_state = [z[idx::X], z[idx::I], z[idx::TV]];
         }
         self.phase = if self.phase + 1 == self.factor {
@@ -630,20 +638,21 @@ mod tests {
     use super::*;
     use crate::model::{Enclosure, Strengths};
 
-    /// The AVX2 variant must be the portable loop packed wider, not a different computation
-    /// (no fused multiply-add, no reordering): every output bit-identical.
+    /// The AVX2 + FMA variant must be the portable loop packed wider with fused multiply-adds,
+    /// not a different computation: every output equal to rounding (a swapped operand or a
+    /// missing term would differ by orders of magnitude more).
     #[test]
-    fn avx2_and_portable_loops_give_identical_output() {
-        if !has_avx2() {
+    fn fused_and_portable_loops_agree_to_rounding() {
+        if !has_avx2_fma() {
             return; // nothing to compare on this CPU
         }
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-b.toml");
         let mut speaker = Speaker::from_preset_file(&path).unwrap();
-        let render = |speaker: &Speaker, factor: u32, avx2: bool| {
+        let render = |speaker: &Speaker, factor: u32, fused: bool| {
             let mut config = ProcessorConfig::new(48_000.0);
             config.oversampling = Oversampling::Factor(factor);
             let mut p = Processor::new(speaker, &config).unwrap();
-            p.avx2 = avx2;
+            p.fused = fused;
             p.set_strengths(Strengths::all());
             p.snap_controls();
             let input: Vec<f32> = (0..4_000)
@@ -660,13 +669,39 @@ mod tests {
             p.process(&input[1_000..], &mut out[1_000..]);
             out
         };
+        // Per channel: the largest difference relative to the channel's peak, and whether any
+        // bit differs (it must: else the fused build did not run).
+        let compare = |a: &[Frame], b: &[Frame], case: &str| {
+            let channels: [fn(&Frame) -> f64; 5] = [
+                |f| f.current,
+                |f| f.displacement,
+                |f| f.velocity,
+                |f| f.pressure,
+                |f| f.temperature_rise,
+            ];
+            for (k, get) in channels.iter().enumerate() {
+                let peak = b.iter().map(|f| get(f).abs()).fold(0.0, f64::max);
+                let worst = a
+                    .iter()
+                    .zip(b)
+                    .map(|(x, y)| (get(x) - get(y)).abs())
+                    .fold(0.0, f64::max);
+                assert!(
+                    peak > 0.0 && worst <= 1e-9 * peak,
+                    "{case} channel {k}: {worst:e} of {peak:e}"
+                );
+            }
+            assert!(a != b, "{case}: the fused build gave the portable bits");
+        };
         for factor in [1, 2, 4] {
-            assert_eq!(
+            let (fused, portable) = (
                 render(&speaker, factor, true),
-                render(&speaker, factor, false)
+                render(&speaker, factor, false),
             );
+            compare(&fused, &portable, &format!("factor {factor}"));
         }
         speaker.enclosure = Enclosure::InfiniteBaffle;
-        assert_eq!(render(&speaker, 2, true), render(&speaker, 2, false));
+        let (fused, portable) = (render(&speaker, 2, true), render(&speaker, 2, false));
+        compare(&fused, &portable, "infinite baffle");
     }
 }
