@@ -2,9 +2,9 @@
 //! test (no assertions on time).
 //!
 //! - CPU: share of one 64-sample stereo block at 48 kHz (1.333 ms) spent in the plugin's
-//!   per-block work (two channels, every effect on, 8 V drive, a 50 Hz tone), for each bundled
-//!   preset and quality, with the linear model idle (plain output) and running
-//!   (distortion-only).
+//!   per-block work (two channels, every effect on, 8 V drive, a 50 Hz tone; the input is made
+//!   before timing), best and median of 7 one-second runs, for each bundled preset and quality,
+//!   with the linear model idle (plain output) and running (distortion-only).
 //! - Aliasing: a 5 kHz tone at high drive (tweeter 4 V, Driver A 20 V) through the plugin's
 //!   channel (pressure output), 1 s analysed after 1 s of settling. Harmonics of 5 kHz above
 //!   24 kHz fold onto multiples of 1 kHz that are not multiples of 5 kHz; the largest such
@@ -38,11 +38,15 @@ fn controls(drive_v: f64) -> Controls {
     }
 }
 
-/// Seconds per 64-sample stereo block.
-fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> (f64, u32) {
+/// Timed runs per configuration, and the audio each run processes (s). This VM's speed drifts
+/// from minute to minute, so the table gives the best run (the machine's speed) and the median.
+const RUNS: usize = 7;
+const RUN_SECONDS: f64 = 1.0;
+
+/// Seconds per 64-sample stereo block: best and median of [`RUNS`] runs; and the factor.
+fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> ((f64, f64), u32) {
     let block = 64;
-    let seconds = 4.0;
-    let blocks = (seconds * FS) as usize / block;
+    let blocks = (RUN_SECONDS * FS) as usize / block;
     let spk = preset.speaker().unwrap();
     let cfg = processor_config(FS, quality);
     let mut chans: Vec<ChannelEngine> = (0..2)
@@ -52,17 +56,26 @@ fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> (f6
         .unwrap()
         .oversampling_factor();
     let gain = vec![1.0f32; block];
+    // The host's input, made before the clock starts: the timed loop only copies each block
+    // into the in-place buffer, as a host hands it over.
+    let input: Vec<f32> = (0..blocks * block)
+        .map(|n| (2.0 * std::f64::consts::PI * 50.0 * n as f64 / FS).sin() as f32)
+        .collect();
     let mut io = vec![0.0f32; block];
-    let start = Instant::now();
-    for b in 0..blocks {
-        for ch in &mut chans {
-            for (k, x) in io.iter_mut().enumerate() {
-                *x = (2.0 * std::f32::consts::PI * 50.0 * (b * block + k) as f32 / FS as f32).sin();
+    let mut per_block: Vec<f64> = (0..RUNS)
+        .map(|_| {
+            let start = Instant::now();
+            for host_block in input.chunks_exact(block) {
+                for ch in &mut chans {
+                    io.copy_from_slice(host_block);
+                    ch.process(&mut io, &gain, mode(dist_only));
+                }
             }
-            ch.process(&mut io, &gain, mode(dist_only));
-        }
-    }
-    (start.elapsed().as_secs_f64() / blocks as f64, factor)
+            start.elapsed().as_secs_f64() / blocks as f64
+        })
+        .collect();
+    per_block.sort_by(f64::total_cmp);
+    ((per_block[0], per_block[RUNS / 2]), factor)
 }
 
 /// |DFT| at `f_hz` of a Hann-windowed `x`.
@@ -111,24 +124,29 @@ fn main() {
         "CPU: one 64-sample stereo block at 48 kHz ({:.3} ms), every effect on",
         block_s * 1e3
     );
-    println!("preset      quality  factor  plain us  plain %  dist-only us  dist-only %");
+    println!("best (median) of {RUNS} runs of {RUN_SECONDS} s");
+    println!(
+        "preset      quality  factor  plain us       plain %        dist-only us   dist-only %"
+    );
+    let cell = |(best, median): (f64, f64), scale: f64| {
+        format!("{:.1} ({:.1})", best * scale, median * scale)
+    };
     for preset in PresetChoice::ALL {
         for quality in QUALITIES {
             let (plain, factor) = block_seconds(preset, quality, false);
             let (dist, _) = block_seconds(preset, quality, true);
+            let percent = 100.0 / block_s;
+            let name = preset.source().1;
             println!(
-                "{:<12}{:<9}{:>6}  {:>8.1}  {:>6.2}  {:>12.1}  {:>10.2}",
-                preset
-                    .source()
-                    .1
-                    .trim_start_matches("presets/")
+                "{:<12}{:<9}{:>6}  {:<13}  {:<13}  {:<13}  {:<13}",
+                name.trim_start_matches("presets/")
                     .trim_end_matches(".toml"),
                 format!("{quality:?}"),
                 factor,
-                plain * 1e6,
-                100.0 * plain / block_s,
-                dist * 1e6,
-                100.0 * dist / block_s
+                cell(plain, 1e6),
+                cell(plain, percent),
+                cell(dist, 1e6),
+                cell(dist, percent),
             );
         }
     }
