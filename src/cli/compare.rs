@@ -25,12 +25,26 @@ pub struct ModelArgs {
     /// Effects switched off (after --effects), e.g. `doppler`.
     #[arg(long, default_value = "")]
     pub without: String,
+    /// Microphone distance (m, on axis, half space) of the measurement: wins over the
+    /// measurement's setup.mic_distance_m and the model's [radiation] mic_distance_m, and is
+    /// written into a fitted model (default: the measurement's, else the model's).
+    #[arg(long)]
+    pub mic_distance_m: Option<f64>,
 }
 
 impl ModelArgs {
-    /// Load the preset and the strengths; errors name the file and field.
+    /// Load the preset (with `--mic-distance-m` when given) and the strengths; errors name
+    /// the file and field.
     pub fn load(&self) -> Result<(Speaker, Strengths), String> {
-        let s = Speaker::from_preset_file(&self.model).map_err(|e| e.to_string())?;
+        let mut s = Speaker::from_preset_file(&self.model).map_err(|e| e.to_string())?;
+        if let Some(r) = self.mic_distance_m {
+            if !(r.is_finite() && r > 0.0) {
+                return Err(format!(
+                    "--mic-distance-m: `{r}` must be finite and positive (m)"
+                ));
+            }
+            s.mic_distance_m = r;
+        }
         let st = Strengths::parse_list(&self.effects)
             .and_then(|st| st.without_list(&self.without))
             .map_err(|m| format!("--effects/--without: {m}"))?;
@@ -42,6 +56,21 @@ impl ModelArgs {
 pub fn load_recording(path: &Path) -> Result<Recording, String> {
     let b = Bundle::read(path).map_err(|e| e.to_string())?;
     Recording::from_bundle(&b, &path.display().to_string())
+}
+
+/// Read a measurement for `model`: an explicit `--mic-distance-m` replaces the bundle's
+/// `setup.mic_distance_m` (one warning line on stderr when both are given and differ).
+pub fn load_recording_for(model: &ModelArgs, path: &Path) -> Result<Recording, String> {
+    let mut rec = load_recording(path)?;
+    if let Some(r) = model.mic_distance_m {
+        if let Some(stated) = rec.override_mic_distance(r) {
+            eprintln!(
+                "warning: --mic-distance-m {r} m overrides setup.mic_distance_m = {stated} m of {}",
+                path.display()
+            );
+        }
+    }
+    Ok(rec)
 }
 
 /// Write a text file, creating its directory; the error names the file.
@@ -84,7 +113,7 @@ pub fn run(a: &CompareArgs) -> Result<(), String> {
     let mut json = serde_json::Map::new();
     let mut html = String::new();
     if let Some(m) = &a.measurement {
-        let rec = load_recording(m)?;
+        let rec = load_recording_for(&a.model, m)?;
         let r = compare_recording(
             &spk,
             st,

@@ -1,7 +1,7 @@
 //! `voicecoil diagnose`: which catalogue effect is the model missing?
 //! Prints the ranked candidates and a plain verdict; JSON and HTML reports.
 
-use super::compare::{load_recording, write_file, ModelArgs};
+use super::compare::{load_recording_for, write_file, ModelArgs};
 use clap::Args;
 use std::path::PathBuf;
 use voicecoil::compare::report::{db, html_page, html_table};
@@ -88,7 +88,11 @@ pub fn html_body(d: &Diagnosis) -> String {
 /// Run `diagnose`.
 pub fn run(a: &DiagnoseArgs) -> Result<(), String> {
     let (spk, st) = a.model.load()?;
-    let rec = load_recording(&a.measurement)?;
+    let rec = load_recording_for(&a.model, &a.measurement)?;
+    println!(
+        "{}",
+        voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))
+    );
     let d = diagnose::diagnose(&spk, st, &rec, &DiagnoseOptions::default(), &|l| {
         eprintln!("{l}")
     })

@@ -3,7 +3,7 @@
 //! the parameters with uncertainties and the error before/after, and write
 //! the fitted model as a preset.
 
-use super::compare::{load_recording, write_file, ModelArgs};
+use super::compare::{load_recording_for, write_file, ModelArgs};
 use clap::Args;
 use std::path::PathBuf;
 use voicecoil::fit::recording::Mask;
@@ -97,7 +97,11 @@ impl Progress {
 /// Run `fit`.
 pub fn run(a: &FitArgs) -> Result<(), String> {
     let (spk, st) = a.model.load()?;
-    let rec = load_recording(&a.measurement)?;
+    let rec = load_recording_for(&a.model, &a.measurement)?;
+    println!(
+        "{}",
+        voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))
+    );
     let added = effects(&a.add).map_err(|e| format!("--add: {e}"))?;
     let plan = match a.params.as_str() {
         "linear" if added.is_empty() => FitPlan::Linear,

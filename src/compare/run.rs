@@ -8,7 +8,7 @@ use super::{
     Segmentation,
 };
 use crate::engine::{render_offline, EngineError, Oversampling};
-use crate::fit::recording::Recording;
+use crate::fit::recording::{MicDistance, Recording};
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 use std::fmt::Write;
@@ -24,6 +24,8 @@ pub struct CompareReport {
     pub sample_rate_hz: f64,
     /// Duration, s.
     pub duration_s: f64,
+    /// The microphone distance the pressure was simulated at, and where it came from.
+    pub mic_distance: MicDistance,
     /// Segmentation of the voltage.
     pub segmentation: Segmentation,
     /// Per channel.
@@ -33,7 +35,9 @@ pub struct CompareReport {
     pub traces: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
-/// Simulate `spk` with the recording's voltage and compare every channel.
+/// Simulate `spk` with the recording's voltage and compare every channel. The microphone is
+/// at the recording's set-up distance when it states one, else at the model's
+/// ([`Recording::speaker_at_setup`]); the report names the distance and its source.
 pub fn compare_recording(
     spk: &Speaker,
     st: Strengths,
@@ -42,7 +46,7 @@ pub fn compare_recording(
     oversampling: Oversampling,
 ) -> Result<CompareReport, EngineError> {
     let cfg = crate::fit::engine_config(rec.sample_rate_hz, oversampling);
-    let frames = render_offline(spk, &cfg, st, &rec.voltage_f32())?;
+    let frames = render_offline(&rec.speaker_at_setup(spk), &cfg, st, &rec.voltage_f32())?;
     let seg = segment(&rec.voltage, rec.sample_rate_hz, &SegmentOptions::default());
     let mut channels = Vec::new();
     let mut traces = Vec::new();
@@ -68,6 +72,7 @@ pub fn compare_recording(
         measurement: rec.origin.clone(),
         sample_rate_hz: rec.sample_rate_hz,
         duration_s: rec.len() as f64 / rec.sample_rate_hz,
+        mic_distance: rec.mic_distance_for(spk),
         segmentation: seg,
         channels,
         traces,
@@ -80,6 +85,7 @@ pub fn summary_text(r: &CompareReport) -> String {
         "{} vs {} ({:.2} s at {} Hz)\n",
         r.model, r.measurement, r.duration_s, r.sample_rate_hz
     );
+    let _ = writeln!(s, "  {}", mic_distance_text(&r.mic_distance));
     for c in &r.channels {
         let _ = writeln!(
             s,
@@ -95,13 +101,26 @@ pub fn summary_text(r: &CompareReport) -> String {
     s
 }
 
+/// "pressure simulated at 2 m (from …)": the distance used and its source, one line.
+pub fn mic_distance_text(d: &MicDistance) -> String {
+    format!(
+        "pressure simulated at mic distance {} m (from {})",
+        d.distance_m,
+        d.source.describe()
+    )
+}
+
 /// The HTML body for one comparison (used by `compare` and `demo`).
 pub fn html_body(r: &CompareReport) -> String {
     let mut b = String::new();
     let _ = write!(
         b,
-        "<p>Model <b>{}</b> vs measurement <b>{}</b>, {:.2} s at {} Hz.</p>",
-        r.model, r.measurement, r.duration_s, r.sample_rate_hz
+        "<p>Model <b>{}</b> vs measurement <b>{}</b>, {:.2} s at {} Hz; {}.</p>",
+        r.model,
+        r.measurement,
+        r.duration_s,
+        r.sample_rate_hz,
+        mic_distance_text(&r.mic_distance)
     );
     let rows: Vec<Vec<String>> = r
         .channels

@@ -283,6 +283,10 @@ pub fn measure(
         voltage: volts.to_vec(),
         channels: out,
         origin: "synthetic".into(),
+        mic_distance: Some(crate::fit::recording::MicDistance {
+            distance_m: truth.mic_distance_m,
+            source: crate::fit::recording::MicDistanceSource::Measurement,
+        }),
     })
 }
 

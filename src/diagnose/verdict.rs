@@ -55,7 +55,7 @@ pub fn locate_residual(
     cfg: &ProcessorConfig,
     delays: &[f64],
 ) -> Option<ResidualLocation> {
-    let frames = render_offline(spk, cfg, st, &rec.voltage_f32()).ok()?;
+    let frames = render_offline(&rec.speaker_at_setup(spk), cfg, st, &rec.voltage_f32()).ok()?;
     let seg = compare::segment(
         &rec.voltage,
         rec.sample_rate_hz,

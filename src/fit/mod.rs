@@ -110,8 +110,8 @@ const EXCERPT_WORTH: f64 = 0.8;
 const EXCERPT_COVERAGE: f64 = 0.75;
 
 /// Engine configuration used for comparing and fitting at `sample_rate_hz`. The pressure
-/// includes the propagation delay `r/c`, as a microphone at the model's `mic_distance_m`
-/// records it and as `render` writes it by default: with Doppler on, the pressure without it
+/// includes the propagation delay `r/c`, as a microphone at distance `r` records it (the
+/// measurement's distance when it states one, see [`recording::Recording::speaker_at_setup`]) and as `render` writes it by default: with Doppler on, the pressure without it
 /// is not a pure shift of the pressure with it (the cone position is read at the reception
 /// instant), so a nuisance delay cannot absorb the difference.
 pub fn engine_config(sample_rate_hz: f64, oversampling: Oversampling) -> ProcessorConfig {
@@ -245,7 +245,7 @@ pub fn excursion_trace(
 ) -> Result<Vec<f64>, FitError> {
     Ok(match rec.channel(Channel::Displacement) {
         Some(d) => d.to_vec(),
-        None => crate::engine::render_offline(s, cfg, st, &rec.voltage_f32())?
+        None => crate::engine::render_offline(&rec.speaker_at_setup(s), cfg, st, &rec.voltage_f32())?
             .iter()
             .map(|f| f.displacement)
             .collect(),

@@ -112,10 +112,12 @@ impl<'a> Objective<'a> {
         self.simulate_speaker(&self.map.speaker(v))
     }
 
-    /// Simulate a given speaker with the map's strengths.
+    /// Simulate a given speaker with the map's strengths, with the microphone where the
+    /// recording's set-up has it ([`Recording::speaker_at_setup`]).
     pub fn simulate_speaker(&self, s: &Speaker) -> Result<Vec<Frame>, EngineError> {
         let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| c.output()).collect();
-        render_checked(s, &self.config, self.map.strengths, &self.volts, &outputs)
+        let s = self.rec.speaker_at_setup(s);
+        render_checked(&s, &self.config, self.map.strengths, &self.volts, &outputs)
     }
 
     /// Number of physical parameters.

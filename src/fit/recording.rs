@@ -1,10 +1,44 @@
 //! The measured data a fit works on: terminal voltage plus the response
 //! channels, SI, at one sample rate; and the masks that split it into a
-//! training and a held-out part.
+//! training and a held-out part; and the microphone distance of the setup.
 
 use crate::engine::Frame;
 use crate::measurement::{Bundle, Quantity};
+use crate::model::Speaker;
 use serde::Serialize;
+use std::borrow::Cow;
+
+/// Where the microphone distance a simulation uses came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MicDistanceSource {
+    /// The user's `--mic-distance-m` (wins over the measurement).
+    CommandLine,
+    /// The measurement's `setup.mic_distance_m` (bundle manifest).
+    Measurement,
+    /// The model's `[radiation] mic_distance_m` (the measurement does not state one).
+    Model,
+}
+
+impl MicDistanceSource {
+    /// Plain words for reports.
+    pub fn describe(self) -> &'static str {
+        match self {
+            MicDistanceSource::CommandLine => "--mic-distance-m",
+            MicDistanceSource::Measurement => "the measurement's setup.mic_distance_m",
+            MicDistanceSource::Model => "the model's [radiation] mic_distance_m",
+        }
+    }
+}
+
+/// A microphone distance (on axis, half space), m (finite, > 0), and where it came from.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct MicDistance {
+    /// Distance, m.
+    pub distance_m: f64,
+    /// Its origin.
+    pub source: MicDistanceSource,
+}
 
 /// A response channel the engine predicts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -85,6 +119,10 @@ pub struct Recording {
     pub channels: Vec<(Channel, Vec<f64>)>,
     /// Where the measurement came from (for messages).
     pub origin: String,
+    /// The microphone distance of the measurement set-up, when known (the bundle's
+    /// `setup.mic_distance_m`, or a command-line override); `None`: the model's own is used.
+    /// See [`Recording::speaker_at_setup`].
+    pub mic_distance: Option<MicDistance>,
 }
 
 impl Recording {
@@ -119,7 +157,56 @@ impl Recording {
             voltage,
             channels,
             origin: origin.to_string(),
+            // The bundle reader refuses a distance that is not finite or not positive.
+            mic_distance: b.setup.mic_distance_m.map(|r| MicDistance {
+                distance_m: r,
+                source: MicDistanceSource::Measurement,
+            }),
         })
+    }
+
+    /// Replace the set-up's microphone distance by the user's (`--mic-distance-m`, m, finite
+    /// and > 0). Returns the distance the measurement stated when it differs (for a warning).
+    pub fn override_mic_distance(&mut self, distance_m: f64) -> Option<f64> {
+        let stated = self
+            .mic_distance
+            .filter(|d| d.source == MicDistanceSource::Measurement)
+            .map(|d| d.distance_m)
+            .filter(|r| *r != distance_m);
+        self.mic_distance = Some(MicDistance {
+            distance_m,
+            source: MicDistanceSource::CommandLine,
+        });
+        stated
+    }
+
+    /// The microphone distance a simulation of `s` against this recording uses: the
+    /// set-up's when known, else the model's.
+    pub fn mic_distance_for(&self, s: &Speaker) -> MicDistance {
+        self.mic_distance.unwrap_or(MicDistance {
+            distance_m: s.mic_distance_m,
+            source: MicDistanceSource::Model,
+        })
+    }
+
+    /// `s` as simulated against this recording: with the set-up's microphone distance
+    /// (pressure ∝ 1/r, propagation delay r/c) when the recording states one.
+    ///
+    /// The microphone distance is a property of the measurement set-up, not of the speaker:
+    /// the measurement is the truth about where the microphone was, so every simulation
+    /// compared with it (compare, fit, diagnose, held-out checks) puts the microphone there,
+    /// while a fitted model keeps its own `mic_distance_m` (its preset's, or the user's
+    /// `--mic-distance-m`): fitting one measurement does not move the microphone of every
+    /// later use of the model.
+    pub fn speaker_at_setup<'s>(&self, s: &'s Speaker) -> Cow<'s, Speaker> {
+        match self.mic_distance {
+            Some(d) if d.distance_m != s.mic_distance_m => {
+                let mut at = s.clone();
+                at.mic_distance_m = d.distance_m;
+                Cow::Owned(at)
+            }
+            _ => Cow::Borrowed(s),
+        }
     }
 
     /// Number of samples.
@@ -157,6 +244,7 @@ impl Recording {
                 self.origin,
                 end as f64 / self.sample_rate_hz
             ),
+            mic_distance: self.mic_distance,
         }
     }
 
