@@ -99,8 +99,16 @@ fn compare_puts_the_microphone_where_the_bundle_says_not_where_the_model_says() 
         );
     }
     let p = channel(&honoured, "pressure");
-    assert!((p.nuisance.gain - 1.0).abs() < 1e-3, "gain {}", p.nuisance.gain);
-    assert!(p.nuisance.delay_s.abs() < 2e-6, "delay {} s", p.nuisance.delay_s);
+    assert!(
+        (p.nuisance.gain - 1.0).abs() < 1e-3,
+        "gain {}",
+        p.nuisance.gain
+    );
+    assert!(
+        p.nuisance.delay_s.abs() < 2e-6,
+        "delay {} s",
+        p.nuisance.delay_s
+    );
     // The model itself is untouched.
     assert_eq!(spk.mic_distance_m, 1.0);
 
@@ -111,9 +119,17 @@ fn compare_puts_the_microphone_where_the_bundle_says_not_where_the_model_says() 
     assert_eq!(wrong.mic_distance.distance_m, 1.0);
     assert_eq!(wrong.mic_distance.source, MicDistanceSource::Model);
     let p = channel(&wrong, "pressure");
-    assert!(p.error_raw_db > -10.0, "pressure raw {:.1} dB", p.error_raw_db);
+    assert!(
+        p.error_raw_db > -10.0,
+        "pressure raw {:.1} dB",
+        p.error_raw_db
+    );
     // 1/r and r/c, seen by the nuisance estimate.
-    assert!((p.nuisance.gain - 0.5).abs() < 5e-3, "gain {}", p.nuisance.gain);
+    assert!(
+        (p.nuisance.gain - 0.5).abs() < 5e-3,
+        "gain {}",
+        p.nuisance.gain
+    );
     let dt = (BUNDLE_DISTANCE_M - 1.0) / SPEED_OF_SOUND_M_S;
     assert!(
         (p.nuisance.delay_s - dt).abs() < 0.05 * dt,
@@ -184,15 +200,7 @@ fn compare_json(d: &Path, manifest: &Path, extra: &[&str]) -> (String, String, s
         manifest.display().to_string(),
         json.display().to_string(),
     );
-    let mut args = vec![
-        "compare",
-        "--model",
-        &p,
-        "--measurement",
-        &m,
-        "--json",
-        &j,
-    ];
+    let mut args = vec!["compare", "--model", &p, "--measurement", &m, "--json", &j];
     args.extend_from_slice(extra);
     let (o, e) = voicecoil(&args);
     let v: serde_json::Value =
@@ -219,7 +227,9 @@ fn compare_cli_names_the_distance_and_its_source_and_the_command_line_wins_with_
     // The bundle's distance, named in text and JSON.
     let (out, err, rec) = compare_json(&d, &manifest, &[]);
     assert!(
-        out.contains("pressure simulated at mic distance 2 m (from the measurement's setup.mic_distance_m)"),
+        out.contains(
+            "pressure simulated at mic distance 2 m (from the measurement's setup.mic_distance_m)"
+        ),
         "{out}"
     );
     assert!(!err.contains("warning"), "{err}");
@@ -236,7 +246,10 @@ fn compare_cli_names_the_distance_and_its_source_and_the_command_line_wins_with_
             && warnings[0].contains("setup.mic_distance_m = 2 m"),
         "{err}"
     );
-    assert!(out.contains("mic distance 1 m (from --mic-distance-m)"), "{out}");
+    assert!(
+        out.contains("mic distance 1 m (from --mic-distance-m)"),
+        "{out}"
+    );
     assert_eq!(rec["mic_distance"]["source"], "command_line");
     assert!(pressure_raw_db(&rec) > -10.0);
     // The same value as the bundle's: no warning.

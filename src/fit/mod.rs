@@ -245,10 +245,12 @@ pub fn excursion_trace(
 ) -> Result<Vec<f64>, FitError> {
     Ok(match rec.channel(Channel::Displacement) {
         Some(d) => d.to_vec(),
-        None => crate::engine::render_offline(&rec.speaker_at_setup(s), cfg, st, &rec.voltage_f32())?
-            .iter()
-            .map(|f| f.displacement)
-            .collect(),
+        None => {
+            crate::engine::render_offline(&rec.speaker_at_setup(s), cfg, st, &rec.voltage_f32())?
+                .iter()
+                .map(|f| f.displacement)
+                .collect()
+        }
     })
 }
 
