@@ -56,7 +56,7 @@ pub mod idx {
 pub type State = [f64; N_STATE];
 
 /// Number of columns of [`Plant::lut`].
-pub const CURVE_COLUMNS: usize = 7;
+pub const CURVE_COLUMNS: usize = 8;
 /// Column of each curve in [`Plant::lut`].
 pub mod col {
     /// Kms(x) (N/m).
@@ -73,6 +73,8 @@ pub mod col {
     pub const INV_LE: usize = 5;
     /// 1/L2(x) (1/H; 0 where L2 is absent).
     pub const INV_L2: usize = 6;
+    /// Bl(x) (T·m), read here when the coil is not shifted.
+    pub const BL: usize = 7;
 }
 
 /// One air chamber with cooked constants.
@@ -146,7 +148,8 @@ pub struct Plant {
     pub sd_m2: f64,
     /// Rest values Kms(0) (N/m), Le(0) (H), L2(0) (H), R2(0) (Ω).
     pub rest: [f64; 4],
-    /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, 1/Le, 1/L2).
+    /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, 1/Le, 1/L2,
+    /// Bl).
     pub rest_curves: [f64; CURVE_COLUMNS],
     /// Whether the L2 ∥ R2 branch exists.
     pub has_l2r2: bool,
@@ -162,9 +165,9 @@ pub struct Plant {
     pub acoustic: Acoustic,
     /// Static coil shift of the preset (m).
     pub coil_shift_m: f64,
-    /// Bl(x) tabulated for the audio thread.
+    /// Bl(x) tabulated for the audio thread, read at `x + shift` when the coil is shifted.
     pub bl_lut: Lut<1>,
-    /// Kms, Le, L2, R2, bf, 1/Le, 1/L2 tabulated on one grid (the reciprocals let the
+    /// Kms, Le, L2, R2, bf, 1/Le, 1/L2, Bl tabulated on one grid (the reciprocals let the
     /// current equations multiply instead of divide).
     pub lut: Lut<CURVE_COLUMNS>,
     /// Le(i) current law, if the speaker has one.
@@ -212,6 +215,7 @@ impl Plant {
                 s.bf.rest(),
                 inverse(s.le.rest()),
                 inverse(s.l2.rest()),
+                s.bl.rest(),
             ],
             has_l2r2: s.has_l2r2(),
             has_bf: bf_lo != 0.0 || bf_hi != 0.0 || !s.bf.is_constant(),
@@ -235,6 +239,7 @@ impl Plant {
                 Column::Value(s.bf.clone()),
                 Column::Reciprocal(s.le.clone()),
                 Column::Reciprocal(s.l2.clone()),
+                Column::Value(s.bl.clone()),
             ]),
             le_i: (!s.le_i.is_constant() || s.le_i.rest() != 1.0).then(|| CurrentLaw::new(&s.le_i)),
         }
@@ -261,15 +266,20 @@ pub struct Controls {
     pub r2_rest: f64,
     /// 1/Le(0), 1/L2(0) (1/H; 0 for an absent L2).
     pub inv_rest: [f64; 2],
-    /// Whether any effect reads the Kms, Le, L2, R2, bf table (else its look-up is skipped:
-    /// every blend then yields the rest value exactly).
+    /// Whether any effect reads the shared table (else its look-up is skipped: every blend
+    /// then yields the rest value exactly).
     pub curves_on: bool,
+    /// Whether Bl is read from the shared table's Bl(x) column (total coil shift exactly 0,
+    /// so Bl is wanted at x like the other curves) rather than from [`Plant::bl_lut`] at
+    /// `x + shift`: one look-up per stage instead of two.
+    pub bl_in_table: bool,
 }
 
 impl Controls {
     /// Cooks strengths and a runtime coil shift (m, added to the preset's) for `plant`.
     pub fn cook(plant: &Plant, strength: [f64; EFFECT_COUNT], runtime_shift_m: f64) -> Controls {
         let shift = plant.coil_shift_m + runtime_shift_m;
+        let bl_in_table = shift == 0.0;
         Controls {
             strength,
             coil_shift_m: shift,
@@ -282,16 +292,18 @@ impl Controls {
                 plant.rest_curves[col::INV_LE],
                 plant.rest_curves[col::INV_L2],
             ],
-            curves_on: [
-                Effect::Kms,
-                Effect::Le,
-                Effect::L2,
-                Effect::R2,
-                Effect::FluxModulation,
-                Effect::Reluctance,
-            ]
-            .iter()
-            .any(|e| strength[e.index()] != 0.0),
+            curves_on: bl_in_table && strength[Effect::Bl.index()] != 0.0
+                || [
+                    Effect::Kms,
+                    Effect::Le,
+                    Effect::L2,
+                    Effect::R2,
+                    Effect::FluxModulation,
+                    Effect::Reluctance,
+                ]
+                .iter()
+                .any(|e| strength[e.index()] != 0.0),
+            bl_in_table,
         }
     }
 
@@ -343,18 +355,22 @@ pub fn derivative_with<const FUSED: bool>(
     let (x, v, i, i2) = (z[X], z[V], z[I], z[I2]);
     let mut dz = [0.0; N_STATE];
 
-    let s_bl = c.s(Effect::Bl);
-    let bl = if s_bl == 0.0 {
-        c.bl_rest
-    } else {
-        let ([b], _) = plant.bl_lut.eval_with::<FUSED>(x + c.coil_shift_m);
-        fma(s_bl, b - c.bl_rest, c.bl_rest)
-    };
-    // Kms, Le, L2, R2, bf at x in one table look-up.
+    // Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) at x in one table look-up.
     let (cv, cd) = if c.curves_on {
         plant.lut.eval_with::<FUSED>(x)
     } else {
         (plant.rest_curves, [0.0; CURVE_COLUMNS])
+    };
+    let s_bl = c.s(Effect::Bl);
+    let bl = if s_bl == 0.0 {
+        c.bl_rest
+    } else {
+        let b = if c.bl_in_table {
+            cv[col::BL]
+        } else {
+            plant.bl_lut.eval_with::<FUSED>(x + c.coil_shift_m).0[0]
+        };
+        fma(s_bl, b - c.bl_rest, c.bl_rest)
     };
     let (kms, _) = blend::<FUSED>(cv[col::KMS], cd[col::KMS], c.kms_rest, c.s(Effect::Kms));
     let (le, dle) = blend::<FUSED>(cv[col::LE], cd[col::LE], c.le_rest, c.s(Effect::Le));

@@ -638,6 +638,37 @@ mod tests {
     use super::*;
     use crate::model::{Enclosure, Strengths};
 
+    /// With the coil at rest position Bl(x) comes from the shared curve table, with any shift
+    /// from its own table at x + shift: a shift of a nanometre must change nothing but the
+    /// rounding (a wrong column or a stale flag would change everything).
+    #[test]
+    fn bl_from_the_shared_table_equals_bl_from_its_own() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-a.toml");
+        let speaker = Speaker::from_preset_file(&path).unwrap();
+        let render = |shift_m: f64| {
+            let mut p = Processor::new(&speaker, &ProcessorConfig::new(48_000.0)).unwrap();
+            p.set_strengths(Strengths::all());
+            p.set_drive_gain(15.0);
+            p.set_coil_shift_m(shift_m);
+            p.snap_controls();
+            assert_eq!(p.controls.bl_in_table, shift_m == 0.0);
+            let input: Vec<f32> = (0..9_600)
+                .map(|n| (2.0 * std::f64::consts::PI * 70.0 * n as f64 / 48_000.0).sin() as f32)
+                .collect();
+            let mut out = vec![Frame::default(); input.len()];
+            p.process(&input, &mut out);
+            out
+        };
+        let (rest, shifted) = (render(0.0), render(1e-9));
+        let peak = rest.iter().map(|f| f.current.abs()).fold(0.0, f64::max);
+        let worst = rest
+            .iter()
+            .zip(&shifted)
+            .map(|(a, b)| (a.current - b.current).abs())
+            .fold(0.0, f64::max);
+        assert!(peak > 1.0 && worst < 1e-6 * peak, "{worst:e} of {peak:e}");
+    }
+
     /// The AVX2 + FMA variant must be the portable loop packed wider with fused multiply-adds,
     /// not a different computation: every output equal to rounding (a swapped operand or a
     /// missing term would differ by orders of magnitude more).
