@@ -129,7 +129,7 @@ fn main() {
         "preset      quality  factor  plain us       plain %        dist-only us   dist-only %"
     );
     let cell = |(best, median): (f64, f64), scale: f64| {
-        format!("{:.1} ({:.1})", best * scale, median * scale)
+        format!("{:.2} ({:.2})", best * scale, median * scale)
     };
     for preset in PresetChoice::ALL {
         for quality in QUALITIES {

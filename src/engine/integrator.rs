@@ -17,23 +17,10 @@ fn axpy<const FUSED: bool>(z: &State, h: f64, k: &State) -> State {
 }
 
 /// One RK4 step of length `h_s` from state `z` at time t, with the voltage at t, t + h/2 and
-/// t + h. Returns the new state and dq/dt at time t (from the first stage).
+/// t + h. Returns the new state and dq/dt at time t (from the first stage). `FUSED` chooses
+/// fused multiply-adds ([`mul_add`]): `false` except in code compiled for FMA.
 #[inline(always)]
-pub fn rk4_step(
-    plant: &Plant,
-    controls: &Controls,
-    z: &State,
-    u_start: f64,
-    u_mid: f64,
-    u_end: f64,
-    h_s: f64,
-) -> (State, f64) {
-    rk4_step_with::<false>(plant, controls, z, u_start, u_mid, u_end, h_s)
-}
-
-/// [`rk4_step`] with the multiply-adds fused or not ([`mul_add`]).
-#[inline(always)]
-pub fn rk4_step_with<const FUSED: bool>(
+pub fn rk4_step<const FUSED: bool>(
     plant: &Plant,
     controls: &Controls,
     z: &State,

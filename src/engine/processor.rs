@@ -13,7 +13,7 @@
 
 use super::doppler::DelayLine;
 use super::dynamics::{idx, Controls, Plant, State, N_STATE};
-use super::integrator::rk4_step_with;
+use super::integrator::rk4_step;
 use super::meters::{MeterState, Meters};
 use super::oversample::{
     Decimator, Upsampler, DECIMATED_CHANNELS, DOWN_TAPS_PER_PHASE, UP_TAPS_PER_PHASE,
@@ -579,7 +579,7 @@ impl Processor {
     ) {
         let z = self.z;
         let (p, c, h) = (&self.plant, &self.controls, self.step_s);
-        let (next, q_dot) = rk4_step_with::<FUSED>(p, c, &z, u0, uh, u1, h);
+        let (next, q_dot) = rk4_step::<FUSED>(p, c, &z, u0, uh, u1, h);
         self.line.push(q_dot);
         let doppler = self.controls.strength[Effect::Doppler.index()];
         let x_doppler = (doppler * z[idx::X]).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
