@@ -180,15 +180,18 @@ impl<'a> Objective<'a> {
             .collect()
     }
 
-    /// Predicted channels (in `rec.channels` order) with the fixed nuisance delays applied.
-    pub fn predicted(&self, frames: &[Frame]) -> Vec<Vec<f64>> {
-        let raw: Vec<Vec<f64>> = self
-            .rec
+    /// Each recorded channel's quantity taken from `frames`, in `rec.channels` order (no delay).
+    fn raw_channels(&self, frames: &[Frame]) -> Vec<Vec<f64>> {
+        self.rec
             .channels
             .iter()
             .map(|(c, _)| frames.iter().map(|f| c.of(f)).collect())
-            .collect();
-        self.delay_all(&raw, &self.delays_samples)
+            .collect()
+    }
+
+    /// Predicted channels (in `rec.channels` order) with the fixed nuisance delays applied.
+    pub fn predicted(&self, frames: &[Frame]) -> Vec<Vec<f64>> {
+        self.delay_all(&self.raw_channels(frames), &self.delays_samples)
     }
 
     /// Estimate the nuisance delays from the prediction of `v` (all samples).
@@ -256,13 +259,7 @@ impl<'a> Objective<'a> {
         delays: &[f64],
         mask: &Mask,
     ) -> ErrorsAndGains {
-        let raw: Vec<Vec<f64>> = self
-            .rec
-            .channels
-            .iter()
-            .map(|(c, _)| frames.iter().map(|f| c.of(f)).collect())
-            .collect();
-        let pred = self.delay_all(&raw, delays);
+        let pred = self.delay_all(&self.raw_channels(frames), delays);
         let gains = self.gains(&pred);
         let errors = self
             .rec
