@@ -8,7 +8,7 @@ use super::{
     Segmentation,
 };
 use crate::engine::{render_offline, EngineError, Oversampling};
-use crate::fit::recording::{MicDistance, Recording};
+use crate::fit::recording::{Channel, MicDistance, Recording};
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 use std::fmt::Write;
@@ -35,6 +35,30 @@ pub struct CompareReport {
     pub traces: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
+/// [`compare_channel`] for one channel of `rec`: its quantity and unit, the recording's
+/// voltage and sample rate; `measured` and `predicted` are that channel's samples (SI).
+pub fn compare_recorded_channel(
+    rec: &Recording,
+    channel: Channel,
+    measured: &[f64],
+    predicted: &[f64],
+    segmentation: &Segmentation,
+    opts: &CompareOptions,
+) -> ChannelReport {
+    compare_channel(
+        ChannelInput {
+            quantity: channel.key(),
+            unit: channel.unit(),
+            measured,
+            predicted,
+        },
+        &rec.voltage,
+        rec.sample_rate_hz,
+        segmentation,
+        opts,
+    )
+}
+
 /// Simulate `spk` with the recording's voltage and compare every channel. The microphone is
 /// at the recording's set-up distance when it states one, else at the model's
 /// ([`Recording::speaker_at_setup`]); the report names the distance and its source.
@@ -52,18 +76,7 @@ pub fn compare_recording(
     let mut traces = Vec::new();
     for (c, m) in &rec.channels {
         let p: Vec<f64> = frames.iter().map(|f| c.of(f)).collect();
-        let r = compare_channel(
-            ChannelInput {
-                quantity: c.key(),
-                unit: c.unit(),
-                measured: m,
-                predicted: &p,
-            },
-            &rec.voltage,
-            rec.sample_rate_hz,
-            &seg,
-            opts,
-        );
+        let r = compare_recorded_channel(rec, *c, m, &p, &seg, opts);
         traces.push((m.clone(), r.nuisance.apply(&p, rec.sample_rate_hz)));
         channels.push(r);
     }

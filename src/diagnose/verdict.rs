@@ -1,7 +1,7 @@
 //! The plain-text judgement of a diagnosis.
 
 use super::{Candidate, DiagnoseOptions};
-use crate::compare::{self, ChannelInput, CompareOptions};
+use crate::compare::{self, CompareOptions};
 use crate::engine::{render_offline, ProcessorConfig};
 use crate::fit::recording::Recording;
 use crate::fit::ChannelError;
@@ -72,18 +72,7 @@ pub fn locate_residual(
             },
             ..Default::default()
         };
-        let r = compare::compare_channel(
-            ChannelInput {
-                quantity: c.key(),
-                unit: c.unit(),
-                measured: m,
-                predicted: &p,
-            },
-            &rec.voltage,
-            rec.sample_rate_hz,
-            &seg,
-            &opts,
-        );
+        let r = compare::run::compare_recorded_channel(rec, *c, m, &p, &seg, &opts);
         let excess = r.error_db - r.noise_floor_db.unwrap_or(-120.0);
         let mut bands: Vec<(f64, f64)> = r
             .bands
