@@ -191,15 +191,7 @@ impl DistortionCurves {
                 let volt_col = find(&|c| c.contains("voltage"));
                 for (idx, line) in lines {
                     let ln = idx + 1;
-                    let cells: Vec<&str> = line.split(',').collect();
-                    if cells.len() < cols.len() {
-                        return Err(DistortionCsvError::ShortRow {
-                            file: file.clone(),
-                            line: ln,
-                            found: cells.len(),
-                            expected: cols.len(),
-                        });
-                    }
+                    let cells = row_cells(line, ln, cols.len(), &file)?;
                     let (Some(f), Some(v)) =
                         (number(cells[freq], ln, freq)?, number(cells[vc], ln, vc)?)
                     else {
@@ -255,15 +247,7 @@ impl DistortionCurves {
                 }
                 for (idx, line) in lines {
                     let ln = idx + 1;
-                    let cells: Vec<&str> = line.split(',').collect();
-                    if cells.len() < cols.len() {
-                        return Err(DistortionCsvError::ShortRow {
-                            file: file.clone(),
-                            line: ln,
-                            found: cells.len(),
-                            expected: cols.len(),
-                        });
-                    }
+                    let cells = row_cells(line, ln, cols.len(), &file)?;
                     let Some(f) = number(cells[freq], ln, freq)? else {
                         continue;
                     };
@@ -344,6 +328,26 @@ pub fn interpolate_log_f(curve: &[(f64, f64)], freq_hz: f64, max_gap_oct: f64) -
     }
     let t = (freq_hz / a.0).ln() / (b.0 / a.0).ln();
     Some(a.1 + t * (b.1 - a.1))
+}
+
+/// The comma-separated cells of data line `line` (1-based `line_no` of `file`); a
+/// [`DistortionCsvError::ShortRow`] when it has fewer than the header's `n_cols` cells.
+fn row_cells<'a>(
+    line: &'a str,
+    line_no: usize,
+    n_cols: usize,
+    file: &str,
+) -> Result<Vec<&'a str>, DistortionCsvError> {
+    let cells: Vec<&str> = line.split(',').collect();
+    if cells.len() < n_cols {
+        return Err(DistortionCsvError::ShortRow {
+            file: file.to_string(),
+            line: line_no,
+            found: cells.len(),
+            expected: n_cols,
+        });
+    }
+    Ok(cells)
 }
 
 #[cfg(test)]
