@@ -79,6 +79,16 @@ fn steady_pressure(
         .collect())
 }
 
+/// Raised-cosine fade-in: the gain (0…1) of sample `i` of a stimulus that ramps up over its
+/// first `ramp` samples, 1 afterwards.
+fn fade_in_gain(i: usize, ramp: usize) -> f64 {
+    if i < ramp {
+        0.5 - 0.5 * (PI * i as f64 / ramp as f64).cos()
+    } else {
+        1.0
+    }
+}
+
 /// THD, HD2…HD5 in dB re the fundamental (THD re the whole RMS, IEC), for a
 /// sine of `v_rms` at (about) `f_hz`; the frequency is moved onto a bin of
 /// the analysis block. Returns (frequency used, [THD, HD2, HD3, HD4, HD5]).
@@ -97,14 +107,7 @@ pub fn predict_hd(
     let amp = v_rms * 2f64.sqrt();
     let ramp = (0.05 * fs) as usize;
     let volts: Vec<f64> = (0..n)
-        .map(|i| {
-            let g = if i < ramp {
-                0.5 - 0.5 * (PI * i as f64 / ramp as f64).cos()
-            } else {
-                1.0
-            };
-            g * amp * (2.0 * PI * f * i as f64 / fs).sin()
-        })
+        .map(|i| fade_in_gain(i, ramp) * amp * (2.0 * PI * f * i as f64 / fs).sin())
         .collect();
     let p = steady_pressure(spk, st, &volts, fs, block)?;
     let h: Vec<f64> = (1..=5)
@@ -153,11 +156,7 @@ pub fn predict_imd(
     let ramp = (0.05 * fs) as usize;
     let volts: Vec<f64> = (0..n)
         .map(|i| {
-            let g = if i < ramp {
-                0.5 - 0.5 * (PI * i as f64 / ramp as f64).cos()
-            } else {
-                1.0
-            };
+            let g = fade_in_gain(i, ramp);
             let t = i as f64 / fs;
             g * (a1 * (2.0 * PI * f1 * t).sin() + a2 * (2.0 * PI * f2 * t).sin())
         })
