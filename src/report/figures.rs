@@ -49,16 +49,118 @@ struct Quantity {
     title: &'static str,
 }
 
+impl Quantity {
+    /// A value of the table as displayed: a ratio in % (or dB), else SI × `factor`.
+    fn shown(&self, v: f64, db: bool) -> f64 {
+        if self.ratio {
+            super::plot::ratio_in(v, db)
+        } else {
+            v * self.factor
+        }
+    }
+
+    /// The axis label; a ratio shown in dB says "dB" instead of "%".
+    fn y_label(&self, db: bool) -> String {
+        if self.ratio && db {
+            self.y_label.replace("/ %", "/ dB")
+        } else {
+            self.y_label.to_string()
+        }
+    }
+}
+
+/// A quantity of the tables below.
+const fn quantity(
+    signal: &'static str,
+    component: &'static str,
+    ratio: bool,
+    factor: f64,
+    y_label: &'static str,
+    title: &'static str,
+) -> Quantity {
+    Quantity {
+        signal,
+        component,
+        ratio,
+        factor,
+        y_label,
+        title,
+    }
+}
+
+const D2: Quantity = quantity(
+    "p",
+    "d2",
+    true,
+    1.0,
+    "d2 / %",
+    "2nd-order modulation distortion",
+);
+const D3: Quantity = quantity(
+    "p",
+    "d3",
+    true,
+    1.0,
+    "d3 / %",
+    "3rd-order modulation distortion",
+);
+const DC: Quantity = quantity(
+    "x",
+    "dc",
+    false,
+    1e3,
+    "DC displacement / mm",
+    "DC component",
+);
+const FUNDAMENTAL: Quantity = quantity(
+    "x",
+    "fundamental",
+    false,
+    1e3,
+    "fundamental displacement (peak) / mm",
+    "fundamental",
+);
+const THD: Quantity = quantity(
+    "p",
+    "thd",
+    true,
+    1.0,
+    "THD / %",
+    "total harmonic distortion",
+);
+const H2: Quantity = quantity(
+    "p",
+    "h2",
+    true,
+    1.0,
+    "d2 (2nd harmonic) / %",
+    "2nd-order harmonic distortion",
+);
+const H3: Quantity = quantity(
+    "p",
+    "h3",
+    true,
+    1.0,
+    "d3 (3rd harmonic) / %",
+    "3rd-order harmonic distortion",
+);
+
+/// Compression of the fundamental against the linear model, titled `title`.
+const fn compression(title: &'static str) -> Quantity {
+    quantity(
+        "p",
+        "compression_db",
+        false,
+        1.0,
+        "fundamental re linear / dB",
+        title,
+    )
+}
+
 fn figure_for(table: &SweepTable, q: &Quantity, db: bool, prefix: &str) -> Option<Figure> {
     let keys = table.effect_keys();
     let levels = table.levels();
-    let shown = |v: f64| {
-        if q.ratio {
-            super::plot::ratio_in(v, db)
-        } else {
-            v * q.factor
-        }
-    };
+    let shown = |v: f64| q.shown(v, db);
     let mut series = Vec::new();
     let separated = keys.len() > 1;
     if separated {
@@ -100,11 +202,7 @@ fn figure_for(table: &SweepTable, q: &Quantity, db: bool, prefix: &str) -> Optio
     if series.is_empty() {
         return None;
     }
-    let y_label = if q.ratio && db {
-        q.y_label.replace("/ %", "/ dB")
-    } else {
-        q.y_label.to_string()
-    };
+    let y_label = q.y_label(db);
     let y_scale = if q.ratio && !db {
         Scale::Log
     } else {
@@ -132,100 +230,10 @@ fn figure_for(table: &SweepTable, q: &Quantity, db: bool, prefix: &str) -> Optio
 /// distortion in dB instead of %.
 pub fn sweep_figures(table: &SweepTable, db: bool, prefix: &str) -> Vec<Figure> {
     let two_tone = table.rows.first().is_some_and(|r| r.low_hz.is_some());
-    let q = |signal, component, ratio, factor, y_label, title| Quantity {
-        signal,
-        component,
-        ratio,
-        factor,
-        y_label,
-        title,
-    };
     let list = if two_tone {
-        vec![
-            q(
-                "p",
-                "d2",
-                true,
-                1.0,
-                "d2 / %",
-                "2nd-order modulation distortion",
-            ),
-            q(
-                "p",
-                "d3",
-                true,
-                1.0,
-                "d3 / %",
-                "3rd-order modulation distortion",
-            ),
-            q(
-                "x",
-                "dc",
-                false,
-                1e3,
-                "DC displacement / mm",
-                "DC component",
-            ),
-            q(
-                "p",
-                "compression_db",
-                false,
-                1.0,
-                "fundamental re linear / dB",
-                "compression of f_high",
-            ),
-        ]
+        vec![D2, D3, DC, compression("compression of f_high")]
     } else {
-        vec![
-            q(
-                "x",
-                "fundamental",
-                false,
-                1e3,
-                "fundamental displacement (peak) / mm",
-                "fundamental",
-            ),
-            q(
-                "x",
-                "dc",
-                false,
-                1e3,
-                "DC displacement / mm",
-                "DC component",
-            ),
-            q(
-                "p",
-                "thd",
-                true,
-                1.0,
-                "THD / %",
-                "total harmonic distortion",
-            ),
-            q(
-                "p",
-                "h2",
-                true,
-                1.0,
-                "d2 (2nd harmonic) / %",
-                "2nd-order harmonic distortion",
-            ),
-            q(
-                "p",
-                "h3",
-                true,
-                1.0,
-                "d3 (3rd harmonic) / %",
-                "3rd-order harmonic distortion",
-            ),
-            q(
-                "p",
-                "compression_db",
-                false,
-                1.0,
-                "fundamental re linear / dB",
-                "compression",
-            ),
-        ]
+        vec![FUNDAMENTAL, DC, THD, H2, H3, compression("compression")]
     };
     list.iter()
         .filter_map(|qq| figure_for(table, qq, db, prefix))
@@ -238,45 +246,23 @@ pub fn amplitude_figures(table: &SweepTable, db: bool, prefix: &str) -> Vec<Figu
     let Some(freq) = table.rows.first().map(|r| r.freq_hz) else {
         return vec![];
     };
-    let comps: Vec<(&str, &str, bool, f64, &str)> = if two_tone {
-        vec![
-            ("p", "d2", true, 1.0, "d2 / %"),
-            ("p", "d3", true, 1.0, "d3 / %"),
-            ("x", "dc", false, 1e3, "DC displacement / mm"),
-        ]
+    let comps = if two_tone {
+        vec![D2, D3, DC]
     } else {
-        vec![
-            (
-                "x",
-                "fundamental",
-                false,
-                1e3,
-                "fundamental displacement (peak) / mm",
-            ),
-            ("x", "dc", false, 1e3, "DC displacement / mm"),
-            ("p", "thd", true, 1.0, "THD / %"),
-        ]
+        vec![FUNDAMENTAL, DC, THD]
     };
     let mut out = Vec::new();
-    for (signal, component, ratio, factor, y_label) in comps {
+    for q in &comps {
+        let (signal, component) = (q.signal, q.component);
         let mut series = Vec::new();
         for key in table.effect_keys() {
-            if key == "none" && ratio {
+            if key == "none" && q.ratio {
                 continue;
             }
             let pts: Vec<(f64, f64)> = table
                 .over_level(&key, signal, component, freq)
                 .into_iter()
-                .map(|(u, v)| {
-                    (
-                        u,
-                        if ratio {
-                            super::plot::ratio_in(v, db)
-                        } else {
-                            v * factor
-                        },
-                    )
-                })
+                .map(|(u, v)| (u, q.shown(v, db)))
                 .collect();
             series.push(Series {
                 label: effect_label(&key),
@@ -284,11 +270,7 @@ pub fn amplitude_figures(table: &SweepTable, db: bool, prefix: &str) -> Vec<Figu
                 dashed: key != "all",
             });
         }
-        let y_label = if ratio && db {
-            y_label.replace("/ %", "/ dB")
-        } else {
-            y_label.to_string()
-        };
+        let y_label = q.y_label(db);
         out.push(Figure {
             name: format!("{component}-{signal}-vs-level"),
             spec: PlotSpec {
