@@ -8,6 +8,7 @@
 
 mod common;
 use common::{preset, tone};
+use voicecoil::analysis::spectrum::alias_and_harmonic_db;
 use voicecoil::engine::{render_offline, Oversampling, ProcessorConfig};
 use voicecoil::model::Strengths;
 
@@ -23,20 +24,7 @@ fn levels_db(name: &str, volts: f64, os: Oversampling) -> (f64, f64) {
     cfg.oversampling = os;
     let f = render_offline(&spk, &cfg, Strengths::all(), &u).unwrap();
     let p: Vec<f64> = f[FS as usize..].iter().map(|f| f.pressure).collect();
-    let fund = tone(&p, 5000.0, FS).norm();
-    let mut alias: f64 = 0.0;
-    let mut harmonic: f64 = 0.0;
-    for k in 1..24 {
-        let a = tone(&p, 1000.0 * k as f64, FS).norm() / fund;
-        if k % 5 == 0 {
-            if k > 5 {
-                harmonic = harmonic.max(a);
-            }
-        } else {
-            alias = alias.max(a);
-        }
-    }
-    (20.0 * alias.log10(), 20.0 * harmonic.log10())
+    alias_and_harmonic_db(5000.0, 1000.0, FS, |f_hz| tone(&p, f_hz, FS).norm())
 }
 
 #[test]

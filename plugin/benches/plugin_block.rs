@@ -13,6 +13,7 @@
 //! `cargo bench -p voicecoil-plugin --bench plugin_block`
 
 use std::time::Instant;
+use voicecoil::analysis::spectrum::alias_and_harmonic_db;
 use voicecoil::model::Strengths;
 use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode};
 use voicecoil_plugin::params::{OutputSignal, Quality};
@@ -103,19 +104,7 @@ fn aliasing_db(preset: PresetChoice, drive_v: f64, quality: Quality) -> (f64, f6
     let gain = vec![1.0f32; n];
     ch.process(&mut io, &gain, mode(false));
     let y: Vec<f64> = io[FS as usize..].iter().map(|v| f64::from(*v)).collect();
-    let fund = magnitude(&y, 5000.0);
-    let (mut alias, mut harmonic) = (0.0f64, 0.0f64);
-    for k in 1..24 {
-        let a = magnitude(&y, 1000.0 * k as f64) / fund;
-        if k % 5 == 0 {
-            if k > 5 {
-                harmonic = harmonic.max(a);
-            }
-        } else {
-            alias = alias.max(a);
-        }
-    }
-    (20.0 * alias.log10(), 20.0 * harmonic.log10())
+    alias_and_harmonic_db(5000.0, 1000.0, FS, |f_hz| magnitude(&y, f_hz))
 }
 
 fn main() {

@@ -113,3 +113,64 @@ impl Spectrum {
         self.rms_total
     }
 }
+
+/// Aliasing and harmonic levels of a steady tone at `tone_hz` sampled at `sample_rate_hz`:
+/// `(largest alias, largest harmonic)`, each in dB re the fundamental (−∞ when there is none).
+///
+/// The components are read at every multiple `k·grid_hz` (k ≥ 1) below Nyquist; `grid_hz`
+/// must divide `tone_hz`, and is chosen as gcd(`tone_hz`, `sample_rate_hz`) so that the
+/// harmonics above Nyquist fold back onto it. Multiples of `tone_hz` above the fundamental
+/// are harmonics; every other grid point is an alias. `magnitude(f_hz)` is the caller's
+/// measure of the component at `f_hz` (a single-bin DFT, windowed or not, any consistent
+/// scale: only ratios are used). Allocates nothing itself.
+pub fn alias_and_harmonic_db(
+    tone_hz: f64,
+    grid_hz: f64,
+    sample_rate_hz: f64,
+    magnitude: impl Fn(f64) -> f64,
+) -> (f64, f64) {
+    let per_tone = (tone_hz / grid_hz).round() as usize;
+    let below_nyquist = (0.5 * sample_rate_hz / grid_hz).ceil() as usize;
+    let fund = magnitude(tone_hz);
+    let (mut alias, mut harmonic) = (0.0f64, 0.0f64);
+    for k in 1..below_nyquist {
+        let a = magnitude(grid_hz * k as f64) / fund;
+        if k % per_tone == 0 {
+            if k > per_tone {
+                harmonic = harmonic.max(a);
+            }
+        } else {
+            alias = alias.max(a);
+        }
+    }
+    (20.0 * alias.log10(), 20.0 * harmonic.log10())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 5 kHz tone at 48 kHz with a 3rd harmonic (15 kHz, −20 dB) and the folded 5th
+    /// (25 kHz → 23 kHz, −40 dB): the measure names each at its level.
+    #[test]
+    fn alias_and_harmonic_levels_of_a_synthetic_tone() {
+        let fs = 48_000.0;
+        let block: Vec<f64> = (0..48_000)
+            .map(|n| {
+                let t = n as f64 / fs;
+                let w = 2.0 * std::f64::consts::PI * t;
+                (w * 5000.0).sin() + 0.1 * (w * 15_000.0).sin() + 0.01 * (w * 25_000.0).sin()
+            })
+            .collect();
+        let spec = Spectrum::from_block(&block);
+        // 1 s at 48 kHz: bin k is k Hz.
+        let at = |f_hz: f64| spec.peak_amplitude(f_hz.round() as usize);
+        let (alias_db, harmonic_db) =
+            alias_and_harmonic_db(5000.0, 1000.0, fs, |f| at(f).unwrap_or(0.0));
+        assert!((alias_db + 40.0).abs() < 1e-6, "alias {alias_db} dB");
+        assert!(
+            (harmonic_db + 20.0).abs() < 1e-6,
+            "harmonic {harmonic_db} dB"
+        );
+    }
+}
