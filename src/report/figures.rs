@@ -69,93 +69,77 @@ impl Quantity {
     }
 }
 
-/// A quantity of the tables below.
-const fn quantity(
-    signal: &'static str,
-    component: &'static str,
-    ratio: bool,
-    factor: f64,
-    y_label: &'static str,
-    title: &'static str,
-) -> Quantity {
-    Quantity {
-        signal,
-        component,
-        ratio,
-        factor,
-        y_label,
-        title,
-    }
-}
-
-const D2: Quantity = quantity(
-    "p",
-    "d2",
-    true,
-    1.0,
-    "d2 / %",
-    "2nd-order modulation distortion",
-);
-const D3: Quantity = quantity(
-    "p",
-    "d3",
-    true,
-    1.0,
-    "d3 / %",
-    "3rd-order modulation distortion",
-);
-const DC: Quantity = quantity(
-    "x",
-    "dc",
-    false,
-    1e3,
-    "DC displacement / mm",
-    "DC component",
-);
-const FUNDAMENTAL: Quantity = quantity(
-    "x",
-    "fundamental",
-    false,
-    1e3,
-    "fundamental displacement (peak) / mm",
-    "fundamental",
-);
-const THD: Quantity = quantity(
-    "p",
-    "thd",
-    true,
-    1.0,
-    "THD / %",
-    "total harmonic distortion",
-);
-const H2: Quantity = quantity(
-    "p",
-    "h2",
-    true,
-    1.0,
-    "d2 (2nd harmonic) / %",
-    "2nd-order harmonic distortion",
-);
-const H3: Quantity = quantity(
-    "p",
-    "h3",
-    true,
-    1.0,
-    "d3 (3rd harmonic) / %",
-    "3rd-order harmonic distortion",
-);
-
-/// Compression of the fundamental against the linear model, titled `title`.
-const fn compression(title: &'static str) -> Quantity {
-    quantity(
-        "p",
-        "compression_db",
-        false,
-        1.0,
-        "fundamental re linear / dB",
-        title,
-    )
-}
+/// The quantities of the standard figures (paper Figs. 12–33).
+const D2: Quantity = Quantity {
+    signal: "p",
+    component: "d2",
+    ratio: true,
+    factor: 1.0,
+    y_label: "d2 / %",
+    title: "2nd-order modulation distortion",
+};
+const D3: Quantity = Quantity {
+    signal: "p",
+    component: "d3",
+    ratio: true,
+    factor: 1.0,
+    y_label: "d3 / %",
+    title: "3rd-order modulation distortion",
+};
+const DC: Quantity = Quantity {
+    signal: "x",
+    component: "dc",
+    ratio: false,
+    factor: 1e3,
+    y_label: "DC displacement / mm",
+    title: "DC component",
+};
+const FUNDAMENTAL: Quantity = Quantity {
+    signal: "x",
+    component: "fundamental",
+    ratio: false,
+    factor: 1e3,
+    y_label: "fundamental displacement (peak) / mm",
+    title: "fundamental",
+};
+const THD: Quantity = Quantity {
+    signal: "p",
+    component: "thd",
+    ratio: true,
+    factor: 1.0,
+    y_label: "THD / %",
+    title: "total harmonic distortion",
+};
+const H2: Quantity = Quantity {
+    signal: "p",
+    component: "h2",
+    ratio: true,
+    factor: 1.0,
+    y_label: "d2 (2nd harmonic) / %",
+    title: "2nd-order harmonic distortion",
+};
+const H3: Quantity = Quantity {
+    signal: "p",
+    component: "h3",
+    ratio: true,
+    factor: 1.0,
+    y_label: "d3 (3rd harmonic) / %",
+    title: "3rd-order harmonic distortion",
+};
+/// Compression of the fundamental against the linear model.
+const COMPRESSION: Quantity = Quantity {
+    signal: "p",
+    component: "compression_db",
+    ratio: false,
+    factor: 1.0,
+    y_label: "fundamental re linear / dB",
+    title: "compression",
+};
+/// Compression of the high tone of a two-tone sweep.
+const COMPRESSION_OF_F_HIGH: Quantity = Quantity {
+    title: "compression of f_high",
+    ..COMPRESSION
+};
 
 fn figure_for(table: &SweepTable, q: &Quantity, db: bool, prefix: &str) -> Option<Figure> {
     let keys = table.effect_keys();
@@ -231,9 +215,9 @@ fn figure_for(table: &SweepTable, q: &Quantity, db: bool, prefix: &str) -> Optio
 pub fn sweep_figures(table: &SweepTable, db: bool, prefix: &str) -> Vec<Figure> {
     let two_tone = table.rows.first().is_some_and(|r| r.low_hz.is_some());
     let list = if two_tone {
-        vec![D2, D3, DC, compression("compression of f_high")]
+        vec![D2, D3, DC, COMPRESSION_OF_F_HIGH]
     } else {
-        vec![FUNDAMENTAL, DC, THD, H2, H3, compression("compression")]
+        vec![FUNDAMENTAL, DC, THD, H2, H3, COMPRESSION]
     };
     list.iter()
         .filter_map(|qq| figure_for(table, qq, db, prefix))
