@@ -1,6 +1,6 @@
 //! The `render` command as a user runs it: bundles, WAV input, listening WAVs, named errors.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use voicecoil::measurement::{Bundle, Quantity};
 
@@ -18,21 +18,23 @@ fn voicecoil(args: &[&str]) -> std::process::Output {
         .unwrap()
 }
 
+/// `voicecoil render --preset <preset> <args…> --out <out>`.
+fn render(preset: &str, args: &[&str], out: &Path) -> std::process::Output {
+    let mut all = vec!["render", "--preset", preset];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--out", out.to_str().unwrap()]);
+    voicecoil(&all)
+}
+
 #[test]
 fn render_writes_every_predicted_signal() {
     let d = out_dir("render_bundle");
     let out = d.join("a70.toml");
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         "presets/driver-a.toml",
-        "--stimulus",
-        "sine 70Hz 15V",
-        "--seconds",
-        "1",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &["--stimulus", "sine 70Hz 15V", "--seconds", "1"],
+        &out,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let b = Bundle::read(&out).unwrap();
     assert_eq!(b.sample_rate_hz, 48_000);
@@ -68,17 +70,11 @@ fn render_reads_a_wav_mixes_channels_and_scales_by_drive_volts() {
     }
     w.finalize().unwrap();
     let out = d.join("music.toml");
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         "presets/driver-b.toml",
-        "--input",
-        wav.to_str().unwrap(),
-        "--drive-volts",
-        "8",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &["--input", wav.to_str().unwrap(), "--drive-volts", "8"],
+        &out,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stderr).contains("mixed to mono"));
     let b = Bundle::read(&out).unwrap();
@@ -96,22 +92,21 @@ fn render_reads_a_wav_mixes_channels_and_scales_by_drive_volts() {
 fn wav_only_writes_a_normalised_listening_file() {
     let d = out_dir("render_listen");
     let out = d.join("p.wav");
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         "presets/driver-b.toml",
-        "--stimulus",
-        "two-tone 20Hz@8V 1kHz@4V",
-        "--seconds",
-        "0.5",
-        "--wav-only",
-        "--signal",
-        "pressure",
-        "--effects",
-        "bl,kms",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+        &[
+            "--stimulus",
+            "two-tone 20Hz@8V 1kHz@4V",
+            "--seconds",
+            "0.5",
+            "--wav-only",
+            "--signal",
+            "pressure",
+            "--effects",
+            "bl,kms",
+        ],
+        &out,
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut r = hound::WavReader::open(&out).unwrap();
     assert_eq!(r.spec().channels, 1);
@@ -130,15 +125,11 @@ fn errors_name_the_file_and_the_field() {
         .unwrap()
         .replace("mms_g = 8.21", "mms_g = -8.21");
     std::fs::write(&bad, text).unwrap();
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         bad.to_str().unwrap(),
-        "--stimulus",
-        "sine 50Hz 1V",
-        "--out",
-        d.join("x.toml").to_str().unwrap(),
-    ]);
+        &["--stimulus", "sine 50Hz 1V"],
+        &d.join("x.toml"),
+    );
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -146,29 +137,19 @@ fn errors_name_the_file_and_the_field() {
         "{err}"
     );
 
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         "presets/driver-a.toml",
-        "--stimulus",
-        "sine 50Hz 1V",
-        "--effects",
-        "bl,wobble",
-        "--out",
-        d.join("x.toml").to_str().unwrap(),
-    ]);
+        &["--stimulus", "sine 50Hz 1V", "--effects", "bl,wobble"],
+        &d.join("x.toml"),
+    );
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("wobble"));
 
-    let o = voicecoil(&[
-        "render",
-        "--preset",
+    let o = render(
         "presets/driver-a.toml",
-        "--stimulus",
-        "sine fast 1V",
-        "--out",
-        d.join("x.toml").to_str().unwrap(),
-    ]);
+        &["--stimulus", "sine fast 1V"],
+        &d.join("x.toml"),
+    );
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--stimulus"));
 }
@@ -180,19 +161,9 @@ fn coil_shift_on_the_command_line_changes_the_dc_displacement() {
     let d = out_dir("render_shift");
     let dc = |extra: &[&str]| {
         let out = d.join(format!("s{}.toml", extra.len()));
-        let mut args = vec![
-            "render",
-            "--preset",
-            "presets/driver-a.toml",
-            "--stimulus",
-            "sine 70Hz 15V",
-            "--seconds",
-            "1",
-            "--out",
-            out.to_str().unwrap(),
-        ];
+        let mut args = vec!["--stimulus", "sine 70Hz 15V", "--seconds", "1"];
         args.extend_from_slice(extra);
-        let o = voicecoil(&args);
+        let o = render("presets/driver-a.toml", &args, &out);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let b = Bundle::read(&out).unwrap();
         let x = b.signal(Quantity::Displacement).unwrap();
