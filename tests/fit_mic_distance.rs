@@ -9,13 +9,15 @@
 //! the model's 1 m the pressure is twice as loud and 1 m / c ≈ 2.9 ms early (pressure ∝ 1/r,
 //! delay r/c): raw error ≥ 0 dB, and the nuisance estimate finds gain 1/2 and delay 1 m / c.
 
+mod common;
+use common::{assert_stage_errors_below, fit_linear};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use voicecoil::compare::run::compare_recording;
 use voicecoil::compare::CompareOptions;
 use voicecoil::engine::{render_offline, Oversampling};
-use voicecoil::fit::recording::{Channel, Mask, MicDistanceSource, Recording};
-use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::fit;
+use voicecoil::fit::recording::{Channel, MicDistanceSource, Recording};
 use voicecoil::measurement::{bundle_from_frames, Bundle};
 use voicecoil::model::{Speaker, Strengths, SPEED_OF_SOUND_M_S};
 
@@ -148,32 +150,11 @@ fn fit_simulates_at_the_bundle_distance_and_keeps_the_presets_own_distance() {
     let d = dir("fit");
     let (manifest, bundle) = measurement_at_2_m(&d);
     let rec = Recording::from_bundle(&bundle, &manifest.display().to_string()).unwrap();
-    let out = fit::fit_staged(
-        &model(),
-        Strengths::all(),
-        &rec,
-        &Mask::all(rec.len(), 0),
-        &FitPlan::Linear,
-        &FitOptions {
-            max_evaluations: 6,
-            ..Default::default()
-        },
-        &|_, _| {},
-    )
-    .unwrap();
+    let out = fit_linear(&model(), &rec, 6);
     let stage = &out.stages[0];
     // Started at the truth (up to the distance), the fit sees no error on any channel:
     // at the model's 1 m the pressure alone would be ≥ 0 dB off (no gain in the fit).
-    for e in stage.before.iter().chain(&stage.after) {
-        assert!(
-            e.error_db < -60.0,
-            "{:?} {:.1} dB (before {:?}, after {:?})",
-            e.channel,
-            e.error_db,
-            stage.before,
-            stage.after
-        );
-    }
+    assert_stage_errors_below(stage, -60.0);
     assert!(stage.before.iter().any(|e| e.channel == Channel::Pressure));
     // The microphone belongs to the set-up: the fitted model keeps the preset's 1 m.
     assert_eq!(out.speaker.mic_distance_m, 1.0);

@@ -5,10 +5,11 @@
 //! physics (current −62 dB). Independent argument: a model fitted to its own noise-free
 //! render must reproduce it to the numerical floor.
 
+mod common;
+use common::{assert_stage_errors_below, fit_linear};
 use std::path::Path;
 use voicecoil::engine::{render_offline, Oversampling, ProcessorConfig};
-use voicecoil::fit::recording::{Mask, Recording};
-use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::fit::recording::Recording;
 use voicecoil::measurement::bundle_from_frames;
 use voicecoil::model::{Speaker, Strengths};
 
@@ -26,28 +27,6 @@ fn a_model_fitted_to_its_own_render_with_propagation_delay_stays_exact() {
     let frames = render_offline(&speaker, &config, Strengths::all(), &volts).unwrap();
     let bundle = bundle_from_frames("own render", fs as u32, &speaker, &frames);
     let rec = Recording::from_bundle(&bundle, "own render").unwrap();
-    let out = fit::fit_staged(
-        &speaker,
-        Strengths::all(),
-        &rec,
-        &Mask::all(rec.len(), 0),
-        &FitPlan::Linear,
-        &FitOptions {
-            max_evaluations: 10,
-            ..Default::default()
-        },
-        &|_, _| {},
-    )
-    .unwrap();
-    let stage = &out.stages[0];
-    for e in stage.before.iter().chain(&stage.after) {
-        assert!(
-            e.error_db < -100.0,
-            "{:?} error {:.1} dB (before {:?}, after {:?})",
-            e.channel,
-            e.error_db,
-            stage.before,
-            stage.after
-        );
-    }
+    let out = fit_linear(&speaker, &rec, 10);
+    assert_stage_errors_below(&out.stages[0], -100.0);
 }

@@ -152,10 +152,12 @@ pub fn mean(x: &[f64]) -> f64 {
     x.iter().sum::<f64>() / x.len().max(1) as f64
 }
 
-/// Loads a preset of the repository.
+/// Loads `presets/<name>.toml` of the repository.
 pub fn preset(name: &str) -> Speaker {
-    Speaker::from_preset_file(std::path::Path::new(&format!("presets/{name}.toml")))
-        .unwrap_or_else(|e| panic!("{e}"))
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("presets")
+        .join(format!("{name}.toml"));
+    Speaker::from_preset_file(&path).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// Reads columns `x_col`, `y_col` of a digitised CSV (header line first).
@@ -283,4 +285,40 @@ pub fn engine_transfers(
             ]
         })
         .collect()
+}
+
+/// The linear-plan fit (`fit::fit_staged`, every effect on) of `start` to all samples of
+/// `rec`, with at most `max_evaluations` model evaluations.
+pub fn fit_linear(
+    start: &Speaker,
+    rec: &voicecoil::fit::recording::Recording,
+    max_evaluations: usize,
+) -> voicecoil::fit::FitResult {
+    voicecoil::fit::fit_staged(
+        start,
+        Strengths::all(),
+        rec,
+        &voicecoil::fit::recording::Mask::all(rec.len(), 0),
+        &voicecoil::fit::FitPlan::Linear,
+        &voicecoil::fit::FitOptions {
+            max_evaluations,
+            ..Default::default()
+        },
+        &|_, _| {},
+    )
+    .unwrap()
+}
+
+/// Asserts that every channel error of `stage`, before and after the fit, is below `limit_db`.
+pub fn assert_stage_errors_below(stage: &voicecoil::fit::StageReport, limit_db: f64) {
+    for e in stage.before.iter().chain(&stage.after) {
+        assert!(
+            e.error_db < limit_db,
+            "{:?} error {:.1} dB (before {:?}, after {:?})",
+            e.channel,
+            e.error_db,
+            stage.before,
+            stage.after
+        );
+    }
 }
