@@ -2,17 +2,10 @@
 //! of the engine on the presets. Each test states its tolerance; runs are short (48 kHz,
 //! 0.1 s blocks, a few points) and parallel.
 
-use std::path::Path;
-
+mod common;
+use common::preset;
 use voicecoil::analysis::sweep::{run_sweep, EffectSet, Excitation, SweepSettings, SweepTable};
 use voicecoil::model::{Effect, Speaker};
-
-fn preset(name: &str) -> Speaker {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("presets")
-        .join(name);
-    Speaker::from_preset_file(&path).unwrap_or_else(|e| panic!("{e}"))
-}
 
 fn settings() -> SweepSettings {
     let mut s = SweepSettings::new(48_000.0);
@@ -29,6 +22,13 @@ fn run(spk: &Speaker, points: &[Excitation], sets: &[EffectSet], s: &SweepSettin
 
 fn db(r: f64) -> f64 {
     20.0 * r.log10()
+}
+
+fn single_tones(freqs_hz: &[f64], volts: f64) -> Vec<Excitation> {
+    freqs_hz
+        .iter()
+        .map(|&freq_hz| Excitation::Single { freq_hz, volts })
+        .collect()
 }
 
 fn two_tone(low_hz: f64, low_volts: f64, highs: &[f64], high_volts: f64) -> Vec<Excitation> {
@@ -59,15 +59,9 @@ fn value_at(curve: &[(f64, f64)], freq_hz: f64) -> f64 {
 /// Fig. 15: Driver A at 15 V has THD above 50 % below fs (30.5 Hz) and falls at higher f.
 #[test]
 fn driver_a_thd_high_below_fs_and_falling() {
-    let spk = preset("driver-a.toml");
+    let spk = preset("driver-a");
     let freqs = [15.0, 22.0, 60.0, 120.0, 240.0];
-    let pts: Vec<Excitation> = freqs
-        .iter()
-        .map(|&f| Excitation::Single {
-            freq_hz: f,
-            volts: 15.0,
-        })
-        .collect();
+    let pts = single_tones(&freqs, 15.0);
     let t = run(&spk, &pts, &[EffectSet::all()], &settings());
     let thd = t.curve("all", "p", "thd", 15.0);
     for &(f, v) in thd.iter().filter(|p| p.0 < spk.fs_hz()) {
@@ -97,7 +91,7 @@ fn driver_a_thd_high_below_fs_and_falling() {
 /// 300 Hz to 1.2 kHz).
 #[test]
 fn driver_a_d2_dominated_by_bl_and_flat() {
-    let spk = preset("driver-a.toml");
+    let spk = preset("driver-a");
     let highs = [300.0, 600.0, 1200.0];
     let pts = two_tone(70.0, 15.0, &highs, 7.5);
     let mut sets = vec![EffectSet::all()];
@@ -128,7 +122,7 @@ fn driver_a_d2_dominated_by_bl_and_flat() {
 /// Figs. 18, 20: Doppler d2 rises by about 6 dB per octave of f1 (5 … 7 dB/oct from 250 Hz to 2 kHz).
 #[test]
 fn driver_a_doppler_d2_rises_6_db_per_octave() {
-    let spk = preset("driver-a.toml");
+    let spk = preset("driver-a");
     let highs = [250.0, 500.0, 1000.0, 2000.0];
     let t = run(
         &spk,
@@ -153,16 +147,10 @@ fn driver_a_doppler_d2_rises_6_db_per_octave() {
 /// the displacement has not yet reached its mass-controlled 1/f² law).
 #[test]
 fn driver_b_kms_hd2_falls_24_db_per_octave() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let fs = spk.fs_hz();
     let freqs = [4.0 * fs, 16.0 * fs];
-    let pts: Vec<Excitation> = freqs
-        .iter()
-        .map(|&f| Excitation::Single {
-            freq_hz: f,
-            volts: 8.0,
-        })
-        .collect();
+    let pts = single_tones(&freqs, 8.0);
     let t = run(&spk, &pts, &[EffectSet::only(Effect::Kms)], &settings());
     let h2 = t.curve("kms", "p", "h2", 8.0);
     let slope = (db(h2[1].1) - db(h2[0].1)) / (h2[1].0 / h2[0].0).log2();
@@ -176,7 +164,7 @@ fn driver_b_kms_hd2_falls_24_db_per_octave() {
 /// exceeds the sum of the separated contributions (the Kms–Bl interaction).
 #[test]
 fn driver_b_d2_interaction_exceeds_sum_of_parts() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let pts = two_tone(20.0, 8.0, &[200.0], 4.0);
     let mut sets = vec![EffectSet::all()];
     let separated: Vec<Effect> = [
@@ -213,7 +201,7 @@ fn driver_b_d2_interaction_exceeds_sum_of_parts() {
 /// Fig. 20: shifting Driver A's coil by +2 mm lowers d2 (f2 = 70 Hz) by several dB (≥ 4 dB).
 #[test]
 fn driver_a_coil_shift_lowers_d2() {
-    let spk = preset("driver-a.toml");
+    let spk = preset("driver-a");
     let pts = two_tone(70.0, 15.0, &[500.0, 1000.0], 7.5);
     let s0 = settings();
     let mut s2 = settings();
@@ -236,14 +224,8 @@ fn driver_a_coil_shift_lowers_d2() {
 /// (|DC| > 0.4 × fundamental).
 #[test]
 fn driver_a_dc_displacement_changes_sign_at_fs() {
-    let spk = preset("driver-a.toml");
-    let pts: Vec<Excitation> = [15.0, 22.0, 70.0, 100.0]
-        .iter()
-        .map(|&f| Excitation::Single {
-            freq_hz: f,
-            volts: 15.0,
-        })
-        .collect();
+    let spk = preset("driver-a");
+    let pts = single_tones(&[15.0, 22.0, 70.0, 100.0], 15.0);
     let t = run(&spk, &pts, &[EffectSet::all()], &settings());
     let dc = t.curve("all", "x", "dc", 15.0);
     let fund = t.curve("all", "x", "fundamental", 15.0);
@@ -276,7 +258,7 @@ fn driver_a_dc_displacement_changes_sign_at_fs() {
 /// there is at least 6 dB smaller than at 200 Hz).
 #[test]
 fn driver_b_symmetric_spider_lowers_d2() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let mut sym = spk.clone();
     sym.kms = sym.kms.even_part();
     let pts = two_tone(20.0, 8.0, &[200.0, 2000.0], 4.0);

@@ -1,20 +1,14 @@
 //! The sweep pipeline end to end: the linear model against its analytic response, continuation
 //! against cold starts, the settling detector's honesty, compression of the fundamental.
 
+mod common;
+use common::preset;
 use std::f64::consts::PI;
-use std::path::Path;
 
 use num_complex::Complex64;
 use voicecoil::analysis::steady;
 use voicecoil::analysis::sweep::{run_sweep, EffectSet, Excitation, SweepSettings};
-use voicecoil::model::{Speaker, Strengths};
-
-fn preset(name: &str) -> Speaker {
-    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("presets")
-        .join(name);
-    Speaker::from_preset_file(&path).unwrap_or_else(|e| panic!("{e}"))
-}
+use voicecoil::model::Strengths;
 
 fn settings() -> SweepSettings {
     let mut s = SweepSettings::new(48_000.0);
@@ -27,7 +21,7 @@ fn settings() -> SweepSettings {
 ///   ⇒ x = Bl·U / ((Ze·Zm + Bl²)·jω). The fundamental of x (peak) must match to 0.2 %.
 #[test]
 fn linear_model_matches_analytic_displacement() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let freqs = [20.0, spk.fs_hz(), 100.0, 400.0];
     let volts = 2.0;
     let pts: Vec<Excitation> = freqs
@@ -65,7 +59,7 @@ fn linear_model_matches_analytic_displacement() {
 /// starting from rest (d2, d3 and DC of Driver B, every effect on incl. creep, to 1 %).
 #[test]
 fn continuation_equals_cold_start() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let pts: Vec<Excitation> = [300.0, 700.0, 1500.0]
         .iter()
         .map(|&f| Excitation::TwoTone {
@@ -103,7 +97,7 @@ fn continuation_equals_cold_start() {
 /// right after start-up.
 #[test]
 fn settling_detector_reports_unsettled_runs() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let mut cfg = steady::SteadyConfig::new(48_000.0);
     cfg.tolerance = 1e-12;
     cfg.max_blocks = 3;
@@ -121,7 +115,7 @@ fn settling_detector_reports_unsettled_runs() {
 /// (more than 1 dB below the linear model), and not at 1 V (within 0.5 dB).
 #[test]
 fn fundamental_compression_against_linear_model() {
-    let spk = preset("driver-b.toml");
+    let spk = preset("driver-b");
     let pts: Vec<Excitation> = [1.0, 8.0]
         .iter()
         .map(|&u| Excitation::Single {
