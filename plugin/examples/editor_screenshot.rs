@@ -8,13 +8,16 @@
 //! ```
 //! The PNG goes wherever the argument says (keep it out of the repository).
 
+#[path = "../tests/common/bundle.rs"]
+mod bundle;
+use bundle::bundle_path;
+
 use clack_extensions::gui::{
     GuiApiType, GuiConfiguration, GuiSize, HostGui, HostGuiImpl, PluginGui, Window,
 };
 use clack_host::events::event_types::ParamValueEvent;
 use clack_host::prelude::*;
 use std::ffi::CString;
-use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use x11rb::connection::Connection;
 use x11rb::protocol::xproto::{ConnectionExt, CreateWindowAux, ImageFormat, WindowClass};
@@ -52,16 +55,6 @@ impl HostHandlers for GuiHost {
     fn declare_extensions(builder: &mut HostExtensions<Self>, _shared: &GuiShared) {
         builder.register::<HostGui>();
     }
-}
-
-fn bundle_path() -> PathBuf {
-    if let Ok(p) = std::env::var("VOICECOIL_CLAP") {
-        return PathBuf::from(p);
-    }
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target"));
-    target.join("bundled/voicecoil-plugin.clap")
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {

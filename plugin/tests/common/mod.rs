@@ -5,8 +5,11 @@
 
 #![allow(dead_code)]
 
+pub mod bundle;
 pub mod reference;
 pub mod signals;
+
+pub use bundle::bundle_path;
 
 /// The frozen parameter ids (see plugin/src/params.rs).
 pub const FROZEN_IDS: [&str; 21] = [
@@ -40,17 +43,6 @@ use clack_host::events::event_types::ParamValueEvent;
 use clack_host::prelude::*;
 use std::ffi::CString;
 use std::path::PathBuf;
-
-/// Where the built CLAP bundle is expected.
-pub fn bundle_path() -> PathBuf {
-    if let Ok(p) = std::env::var("VOICECOIL_CLAP") {
-        return PathBuf::from(p);
-    }
-    let target = std::env::var("CARGO_TARGET_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target"));
-    target.join("bundled/voicecoil-plugin.clap")
-}
 
 /// Whether the host tests can run: the bundle exists and is newer than the plugin's sources.
 /// Missing or stale: under CI (`CI` set) that is a failure; elsewhere the test prints why and
