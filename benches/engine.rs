@@ -27,6 +27,10 @@ fn rel_db(a: &[Frame], b: &[Frame]) -> f64 {
 const RUNS: usize = 7;
 
 fn main() {
+    println!(
+        "machine probe before: {:.3} ns per f64 add (32 independent chains)",
+        voicecoil::machine::add_throughput_ns()
+    );
     let seconds = 1.0;
     let n = (seconds * FS) as usize;
     println!("| preset | effects | oversampling | internal rate | ns/sample, all outputs: best (median) | real-time factor | ns/sample, pressure only: best (median) | real-time factor | error vs 32x |");
@@ -98,4 +102,8 @@ fn main() {
             }
         }
     }
+    println!(
+        "machine probe after: {:.3} ns per f64 add (32 independent chains)",
+        voicecoil::machine::add_throughput_ns()
+    );
 }

@@ -11,6 +11,7 @@ pub mod engine;
 pub mod fit;
 #[cfg(feature = "live")]
 pub mod live;
+pub mod machine;
 pub mod measurement;
 pub mod model;
 pub mod report;

@@ -108,6 +108,11 @@ fn aliasing_db(preset: PresetChoice, drive_v: f64, quality: Quality) -> (f64, f6
 }
 
 fn main() {
+    let probe = voicecoil::machine::add_throughput_ns;
+    println!(
+        "machine probe before: {:.3} ns per f64 add (32 independent chains)",
+        probe()
+    );
     let block_s = 64.0 / FS;
     println!(
         "CPU: one 64-sample stereo block at 48 kHz ({:.3} ms), every effect on",
@@ -139,6 +144,10 @@ fn main() {
             );
         }
     }
+    println!(
+        "machine probe after: {:.3} ns per f64 add (32 independent chains)",
+        probe()
+    );
     println!();
     println!("Aliasing: 5 kHz tone at high drive, plugin pressure output, 48 kHz");
     println!("preset      drive  quality  largest alias dB  largest harmonic dB");
