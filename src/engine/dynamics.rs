@@ -22,7 +22,7 @@
 //! ```
 
 use super::arith::mul_add;
-use super::lut::{Column, CurrentLaw, Lut};
+use super::lut::{CurrentLaw, Lut};
 use crate::model::speaker::MAX_CREEP_ELEMENTS;
 use crate::model::{Effect, Enclosure, Speaker, EFFECT_COUNT, GAMMA_AIR, STATIC_PRESSURE_PA};
 
@@ -56,7 +56,7 @@ pub mod idx {
 pub type State = [f64; N_STATE];
 
 /// Number of columns of [`Plant::lut`].
-pub const CURVE_COLUMNS: usize = 8;
+pub const CURVE_COLUMNS: usize = 6;
 /// Column of each curve in [`Plant::lut`].
 pub mod col {
     /// Kms(x) (N/m).
@@ -69,12 +69,8 @@ pub mod col {
     pub const R2: usize = 3;
     /// bf(x) (N/A²).
     pub const BF: usize = 4;
-    /// 1/Le(x) (1/H).
-    pub const INV_LE: usize = 5;
-    /// 1/L2(x) (1/H; 0 where L2 is absent).
-    pub const INV_L2: usize = 6;
     /// Bl(x) (T·m), read here when the coil is not shifted.
-    pub const BL: usize = 7;
+    pub const BL: usize = 5;
 }
 
 /// One air chamber with cooked constants.
@@ -148,8 +144,7 @@ pub struct Plant {
     pub sd_m2: f64,
     /// Rest values Kms(0) (N/m), Le(0) (H), L2(0) (H), R2(0) (Ω).
     pub rest: [f64; 4],
-    /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, 1/Le, 1/L2,
-    /// Bl).
+    /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, Bl).
     pub rest_curves: [f64; CURVE_COLUMNS],
     /// Whether the L2 ∥ R2 branch exists.
     pub has_l2r2: bool,
@@ -167,8 +162,7 @@ pub struct Plant {
     pub coil_shift_m: f64,
     /// Bl(x) tabulated for the audio thread, read at `x + shift` when the coil is shifted.
     pub bl_lut: Lut<1>,
-    /// Kms, Le, L2, R2, bf, 1/Le, 1/L2, Bl tabulated on one grid (the reciprocals let the
-    /// current equations multiply instead of divide).
+    /// Kms, Le, L2, R2, bf, Bl tabulated on one grid.
     pub lut: Lut<CURVE_COLUMNS>,
     /// Le(i) current law, if the speaker has one.
     pub le_i: Option<CurrentLaw>,
@@ -200,7 +194,6 @@ impl Plant {
             ),
         };
         let (bf_lo, bf_hi) = s.bf.min_max_in_range();
-        let inverse = |v: f64| if v == 0.0 { 0.0 } else { 1.0 / v };
         Plant {
             re_ohm: s.re_ohm,
             inv_mms: 1.0 / s.mms_kg,
@@ -213,8 +206,6 @@ impl Plant {
                 s.l2.rest(),
                 s.r2.rest(),
                 s.bf.rest(),
-                inverse(s.le.rest()),
-                inverse(s.l2.rest()),
                 s.bl.rest(),
             ],
             has_l2r2: s.has_l2r2(),
@@ -231,16 +222,7 @@ impl Plant {
             acoustic,
             coil_shift_m: s.coil_shift_m,
             bl_lut: Lut::new([&s.bl]),
-            lut: Lut::with_columns([
-                Column::Value(s.kms.clone()),
-                Column::Value(s.le.clone()),
-                Column::Value(s.l2.clone()),
-                Column::Value(s.r2.clone()),
-                Column::Value(s.bf.clone()),
-                Column::Reciprocal(s.le.clone()),
-                Column::Reciprocal(s.l2.clone()),
-                Column::Value(s.bl.clone()),
-            ]),
+            lut: Lut::new([&s.kms, &s.le, &s.l2, &s.r2, &s.bf, &s.bl]),
             le_i: (!s.le_i.is_constant() || s.le_i.rest() != 1.0).then(|| CurrentLaw::new(&s.le_i)),
         }
     }
@@ -264,8 +246,6 @@ pub struct Controls {
     pub l2_rest: f64,
     /// R2(0) (Ω).
     pub r2_rest: f64,
-    /// 1/Le(0), 1/L2(0) (1/H; 0 for an absent L2).
-    pub inv_rest: [f64; 2],
     /// Whether any effect reads the shared table (else its look-up is skipped: every blend
     /// then yields the rest value exactly).
     pub curves_on: bool,
@@ -288,10 +268,6 @@ impl Controls {
             le_rest: plant.rest[1],
             l2_rest: plant.rest[2],
             r2_rest: plant.rest[3],
-            inv_rest: [
-                plant.rest_curves[col::INV_LE],
-                plant.rest_curves[col::INV_L2],
-            ],
             curves_on: bl_in_table && strength[Effect::Bl.index()] != 0.0
                 || [
                     Effect::Kms,
@@ -310,19 +286,6 @@ impl Controls {
     #[inline]
     fn s(&self, e: Effect) -> f64 {
         self.strength[e.index()]
-    }
-}
-
-/// `1/P` of a blended curve value `p` at strength `s`: the tabulated reciprocal `table` at full
-/// strength, the cooked `1/P(0)` when off, a division only in between (while a control ramps).
-#[inline(always)]
-fn reciprocal(p: f64, s: f64, table: f64, rest: f64) -> f64 {
-    if s == 1.0 {
-        table
-    } else if s == 0.0 {
-        rest
-    } else {
-        1.0 / p
     }
 }
 
@@ -382,8 +345,7 @@ pub fn derivative_with<const FUSED: bool>(
         let (l2, dl2) = blend::<FUSED>(cv[col::L2], cd[col::L2], c.l2_rest, c.s(Effect::L2));
         let (r2, _) = blend::<FUSED>(cv[col::R2], cd[col::R2], c.r2_rest, c.s(Effect::R2));
         let i_r2 = i - i2;
-        let inv_l2 = reciprocal(l2, c.s(Effect::L2), cv[col::INV_L2], c.inv_rest[1]);
-        dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) * inv_l2;
+        dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) / l2;
         // Reluctance uses the curve's own slope (see below), not the blended one.
         (r2, i_r2, 0.5 * i2 * i2 * cd[col::L2])
     } else {
@@ -391,22 +353,20 @@ pub fn derivative_with<const FUSED: bool>(
     };
     // Inductance versus current (flux linkage ψ = Le(x)·g(i)·i): incremental inductance
     // Le·(g + i·g'), motional term Le'·g·i·v, co-energy Le·G(i) with G = ∫ g(j) j dj.
-    let inv_le = reciprocal(le, c.s(Effect::Le), cv[col::INV_LE], c.inv_rest[0]);
-    let (g, inv_inductance, co_energy) = match &plant.le_i {
+    let (g, g_inc, co_energy) = match &plant.le_i {
         Some(law) if c.s(Effect::LeCurrent) > 0.0 => {
             let s_li = c.s(Effect::LeCurrent);
             let (gv, dg, big) = law.eval(i);
             let g = 1.0 + s_li * (gv - 1.0);
             let half_i2 = 0.5 * i * i;
-            let g_inc = g + s_li * dg * i;
-            (g, inv_le / g_inc, half_i2 + s_li * (big - half_i2))
+            (g, g + s_li * dg * i, half_i2 + s_li * (big - half_i2))
         }
-        _ => (1.0, inv_le, 0.5 * i * i),
+        _ => (1.0, 1.0, 0.5 * i * i),
     };
     // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
     let drive = fma(-re, i, u);
     let losses = fma(bl, v, r2 * i_r2);
-    dz[I] = (drive - losses - dle * g * v * i) * inv_inductance;
+    dz[I] = (drive - losses - dle * g * v * i) / (le * g_inc);
 
     // Suspension with creep.
     let mut x_creep = 0.0;

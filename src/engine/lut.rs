@@ -24,39 +24,6 @@ struct Cell<const C: usize> {
     slope: [[f64; C]; 3],
 }
 
-/// What one table column holds: a curve, or the reciprocal of one (so that the audio loop
-/// multiplies instead of dividing).
-#[derive(Clone, Debug)]
-pub enum Column {
-    /// The curve `P(x)` itself.
-    Value(Curve),
-    /// `1/P(x)`, slope `−P'/P²`; a curve that is zero there (an absent element) gives 0.
-    Reciprocal(Curve),
-}
-
-impl Column {
-    /// Value and slope (per metre) at `x_m`, exact (not tabulated).
-    fn eval(&self, x_m: f64) -> (f64, f64) {
-        match self {
-            Column::Value(c) => c.eval(x_m),
-            Column::Reciprocal(c) => {
-                let (v, s) = c.eval(x_m);
-                if v == 0.0 {
-                    (0.0, 0.0)
-                } else {
-                    (1.0 / v, -s / (v * v))
-                }
-            }
-        }
-    }
-
-    fn range_m(&self) -> (f64, f64) {
-        match self {
-            Column::Value(c) | Column::Reciprocal(c) => c.range_m(),
-        }
-    }
-}
-
 /// `C` curves on one grid.
 #[derive(Clone, Debug)]
 pub struct Lut<const C: usize> {
@@ -66,19 +33,13 @@ pub struct Lut<const C: usize> {
     inv_h: f64,
     /// The Hermite cubic of each interval (knot values and slopes of the exact curves).
     cells: Box<[Cell<C>; LUT_INTERVALS]>,
-    columns: Vec<Column>,
+    curves: Vec<Curve>,
 }
 
 impl<const C: usize> Lut<C> {
     /// Tabulates `curves` over the union of their data ranges (±20 mm when all are constant).
     /// Allocates.
     pub fn new(curves: [&Curve; C]) -> Lut<C> {
-        Lut::with_columns(curves.map(|c| Column::Value(c.clone())))
-    }
-
-    /// Tabulates `columns` over the union of their data ranges (±20 mm when all are
-    /// constant). Allocates.
-    pub fn with_columns(curves: [Column; C]) -> Lut<C> {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for c in &curves {
             let (a, b) = c.range_m();
@@ -140,7 +101,7 @@ impl<const C: usize> Lut<C> {
             h,
             inv_h,
             cells,
-            columns: curves.into_iter().collect(),
+            curves: curves.iter().map(|c| (*c).clone()).collect(),
         }
     }
 
@@ -157,7 +118,7 @@ impl<const C: usize> Lut<C> {
         let mut d = [0.0; C];
         // NaN takes the exact path, whose result is NaN (caught by the guard).
         if x_m.is_nan() || x_m < self.x0 || x_m > self.x1 {
-            for (j, c) in self.columns.iter().enumerate() {
+            for (j, c) in self.curves.iter().enumerate() {
                 (v[j], d[j]) = c.eval(x_m);
             }
             return (v, d);
@@ -191,37 +152,6 @@ impl<const C: usize> Lut<C> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn reciprocal_column_is_one_over_the_curve() {
-        let le = Curve::table(
-            vec![-0.01, -0.003, 0.0, 0.005, 0.01],
-            vec![1.6e-3, 1.2e-3, 1.0e-3, 0.8e-3, 0.6e-3],
-        )
-        .positive();
-        let lut = Lut::with_columns([Column::Value(le.clone()), Column::Reciprocal(le.clone())]);
-        for k in 0..=300 {
-            let x = -0.013 + 0.026 * k as f64 / 300.0;
-            let (v, d) = lut.eval(x);
-            let (ve, de) = le.eval(x);
-            assert!(
-                (v[1] * ve - 1.0).abs() <= 1e-9,
-                "1/Le at {x}: {} vs {}",
-                v[1],
-                1.0 / ve
-            );
-            let want = -de / (ve * ve);
-            assert!(
-                (d[1] - want).abs() <= 1e-5 * want.abs().max(1.0),
-                "slope at {x}"
-            );
-            assert!((v[0] - ve).abs() <= 1e-9 * ve);
-        }
-        // An absent element (zero curve) tabulates as 0, not infinity.
-        let zero = Curve::constant(0.0);
-        let lut = Lut::with_columns([Column::Reciprocal(zero)]);
-        assert_eq!(lut.eval(0.001).0, [0.0]);
-    }
 
     #[test]
     fn matches_the_exact_curves_inside_and_outside_the_grid() {
