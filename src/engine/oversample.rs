@@ -11,7 +11,7 @@
 //!
 //! Both are block-size invariant and never allocate after construction. The kernels are written
 //! so that every output is one fixed sequence of operations; on CPUs with AVX2 and FMA the same
-//! sequence runs four channels or phases per instruction with fused multiply-adds (equal to
+//! sequence runs four phases or taps per instruction with fused multiply-adds (equal to
 //! the portable build to rounding; the processor dispatches once per block, see
 //! `Processor::process`).
 
@@ -188,97 +188,66 @@ pub const DECIMATED_CHANNELS: usize = 4;
 /// A frame of the decimated channels.
 type Channels = [f64; DECIMATED_CHANNELS];
 
-/// Internal rate → host rate for [`DECIMATED_CHANNELS`] channels at once. The filter is
-/// symmetric, so each output folds the window: `Σ h[k]·(f[k] + f[L−1−k]) + h[P]·f[P]`.
-/// At factor 1 there is no rate change and nothing to remove, so the decimator is a pure
-/// delay of the same length (`DOWN_TAPS_PER_PHASE/2` samples).
+/// Independent partial sums of [`dot`]: tap `k` goes to sum `k mod DOT_LANES`, so the
+/// sums are sixteen scalar chains that vectorise without reordering anything.
+const DOT_LANES: usize = 16;
+
+/// `Σ taps[k]·window[k]` over whole chunks of [`DOT_LANES`], in a fixed order: the same
+/// operations, and so the same result, whichever channel or build width runs it.
+#[inline(always)]
+fn dot<const FUSED: bool>(taps: &[f64], window: &[f64]) -> f64 {
+    let mut acc = [0.0; DOT_LANES];
+    for (h, w) in taps
+        .chunks_exact(DOT_LANES)
+        .zip(window.chunks_exact(DOT_LANES))
+    {
+        for l in 0..DOT_LANES {
+            acc[l] = mul_add::<FUSED>(h[l], w[l], acc[l]);
+        }
+    }
+    let mut width = DOT_LANES;
+    while width > 1 {
+        width /= 2;
+        for l in 0..width {
+            acc[l] += acc[l + width];
+        }
+    }
+    acc[0]
+}
+
+/// Internal rate → host rate for [`DECIMATED_CHANNELS`] channels. Each channel keeps its
+/// own contiguous history, so one output is one dot product of the window with the taps
+/// ([`dot`]), whether one channel is wanted or all of them. At factor 1 there is no rate
+/// change and nothing to remove, so the decimator is a pure delay of the same length
+/// (`DOWN_TAPS_PER_PHASE/2` samples).
 #[derive(Clone, Debug)]
 pub struct Decimator {
-    /// h[0..=P] of the symmetric filter of length L = 2P + 1.
-    half_taps: Vec<f64>,
+    /// h[0..L] of the length-L filter, zero-padded to `len`, a multiple of [`DOT_LANES`].
+    taps: Vec<f64>,
+    /// Padded filter length.
     len: usize,
-    /// History of frames, doubled (newest first from `pos`).
-    history: Vec<Channels>,
+    /// Index of the filter's centre tap, (L − 1)/2: the delay of the bypass.
+    centre: usize,
+    /// `DECIMATED_CHANNELS` histories of `2·len` samples each, one after the other, every
+    /// sample written twice so that the window `[pos, pos + len)` (newest first) is
+    /// contiguous.
+    history: Vec<f64>,
     pos: usize,
     bypass: bool,
-}
-
-/// The window split for folding: `(h[0..P], f[0..P], f[P+1..L] reversed order source,
-/// f[P])`, so that tap `k` pairs `f[k]` with `f[L−1−k]`.
-#[inline(always)]
-fn fold_parts<'a>(
-    half_taps: &'a [f64],
-    window: &'a [Channels],
-) -> (&'a [f64], &'a [Channels], &'a [Channels], f64, &'a Channels) {
-    let centre = half_taps.len() - 1;
-    let (head, rest) = window[..2 * centre + 1].split_at(centre);
-    let (mid, tail) = rest.split_at(1);
-    (&half_taps[..centre], head, tail, half_taps[centre], &mid[0])
-}
-
-/// Four interleaved partial sums per channel (tap pairs k mod 4), in a fixed order.
-#[inline(always)]
-fn dec_kernel<const FUSED: bool>(half_taps: &[f64], window: &[Channels]) -> Channels {
-    let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
-    let mut acc = [[0.0; DECIMATED_CHANNELS]; 4];
-    let quads = h
-        .chunks_exact(4)
-        .zip(head.chunks_exact(4))
-        .zip(tail.rchunks_exact(4));
-    for ((hq, fq), gq) in quads {
-        for l in 0..4 {
-            let (f0, f1) = (&fq[l], &gq[3 - l]);
-            for c in 0..DECIMATED_CHANNELS {
-                acc[l][c] = mul_add::<FUSED>(hq[l], f0[c] + f1[c], acc[l][c]);
-            }
-        }
-    }
-    let done = h.len() / 4 * 4;
-    for k in done..h.len() {
-        let (f0, f1) = (&head[k], &tail[tail.len() - 1 - k]);
-        for c in 0..DECIMATED_CHANNELS {
-            acc[0][c] = mul_add::<FUSED>(h[k], f0[c] + f1[c], acc[0][c]);
-        }
-    }
-    let mut out = [0.0; DECIMATED_CHANNELS];
-    for c in 0..DECIMATED_CHANNELS {
-        let sum = (acc[0][c] + acc[1][c]) + (acc[2][c] + acc[3][c]);
-        out[c] = mul_add::<FUSED>(h_mid, f_mid[c], sum);
-    }
-    out
-}
-
-/// One channel of [`dec_kernel`], the same operations in the same order.
-#[inline(always)]
-fn dec_kernel_one<const FUSED: bool>(half_taps: &[f64], window: &[Channels], c: usize) -> f64 {
-    let c = c.min(DECIMATED_CHANNELS - 1);
-    let (h, head, tail, h_mid, f_mid) = fold_parts(half_taps, window);
-    let mut acc = [0.0; 4];
-    let quads = h
-        .chunks_exact(4)
-        .zip(head.chunks_exact(4))
-        .zip(tail.rchunks_exact(4));
-    for ((hq, fq), gq) in quads {
-        for l in 0..4 {
-            acc[l] = mul_add::<FUSED>(hq[l], fq[l][c] + gq[3 - l][c], acc[l]);
-        }
-    }
-    let done = h.len() / 4 * 4;
-    for k in done..h.len() {
-        acc[0] = mul_add::<FUSED>(h[k], head[k][c] + tail[tail.len() - 1 - k][c], acc[0]);
-    }
-    mul_add::<FUSED>(h_mid, f_mid[c], (acc[0] + acc[1]) + (acc[2] + acc[3]))
 }
 
 impl Decimator {
     /// A new decimator by `factor` (≥ 1). Allocates.
     pub fn new(factor: usize) -> Decimator {
-        let len = factor * DOWN_TAPS_PER_PHASE + 1;
-        let taps = kaiser_lowpass(len, 0.45 / factor as f64, ATTENUATION_DB, 1.0);
+        let taps_len = factor * DOWN_TAPS_PER_PHASE + 1;
+        let mut taps = kaiser_lowpass(taps_len, 0.45 / factor as f64, ATTENUATION_DB, 1.0);
+        let len = taps_len.div_ceil(DOT_LANES) * DOT_LANES;
+        taps.resize(len, 0.0);
         Decimator {
-            half_taps: taps[..=len / 2].to_vec(),
+            taps,
             len,
-            history: vec![[0.0; DECIMATED_CHANNELS]; 2 * len],
+            centre: taps_len / 2,
+            history: vec![0.0; DECIMATED_CHANNELS * 2 * len],
             pos: 0,
             bypass: factor == 1,
         }
@@ -286,9 +255,7 @@ impl Decimator {
 
     /// Clears the history (never allocates).
     pub fn reset(&mut self) {
-        self.history
-            .iter_mut()
-            .for_each(|v| *v = [0.0; DECIMATED_CHANNELS]);
+        self.history.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
     }
 
@@ -300,8 +267,11 @@ impl Decimator {
         } else {
             self.pos - 1
         };
-        self.history[self.pos] = frame;
-        self.history[self.pos + self.len] = frame;
+        let (pos, len) = (self.pos, self.len);
+        for (history, v) in self.history.chunks_exact_mut(2 * len).zip(frame) {
+            history[pos] = v;
+            history[pos + len] = v;
+        }
     }
 
     /// The filtered value at the newest pushed frame. Never allocates.
@@ -323,20 +293,20 @@ impl Decimator {
         &self,
         mask: [bool; DECIMATED_CHANNELS],
     ) -> Channels {
-        let window = &self.history[self.pos..self.pos + self.len];
-        let mut out = if self.bypass {
-            window[self.len / 2]
-        } else if mask.iter().filter(|m| **m).count() == 1 {
-            let c = mask.iter().position(|m| *m).unwrap_or(0);
-            let mut one = [0.0; DECIMATED_CHANNELS];
-            one[c] = dec_kernel_one::<FUSED>(&self.half_taps, window, c);
-            one
-        } else {
-            dec_kernel::<FUSED>(&self.half_taps, window)
-        };
-        for (o, m) in out.iter_mut().zip(mask) {
-            if !m {
-                *o = 0.0;
+        let mut out = [0.0; DECIMATED_CHANNELS];
+        let (pos, len) = (self.pos, self.len);
+        for ((o, m), history) in out
+            .iter_mut()
+            .zip(mask)
+            .zip(self.history.chunks_exact(2 * len))
+        {
+            if m {
+                let window = &history[pos..pos + len];
+                *o = if self.bypass {
+                    window[self.centre]
+                } else {
+                    dot::<FUSED>(&self.taps, window)
+                };
             }
         }
         out
@@ -382,7 +352,7 @@ mod tests {
     }
 
     #[test]
-    fn folded_decimator_equals_the_direct_convolution() {
+    fn decimator_equals_the_direct_convolution() {
         for m in [1usize, 2, 4] {
             let len = m * DOWN_TAPS_PER_PHASE + 1;
             let h = kaiser_lowpass(len, 0.45 / m as f64, ATTENUATION_DB, 1.0);
