@@ -5,14 +5,15 @@
 //! - block sizes 1, 17, 64, 511 give identical output; reset returns to the same output;
 //! - strength 0 equals the effect switched off (the curve replaced by its rest value);
 //! - switching an effect while audio runs makes no click;
-//! - the meters agree with the rendered signals.
+//! - the meters agree with the rendered signals;
+//! - a stereo pair stepping as two lanes (`process_pair`) equals two processors bit for bit.
 
 mod common;
 use common::{mean, preset, rms};
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::f64::consts::PI;
-use voicecoil::engine::{render_offline, Frame, Processor, ProcessorConfig};
+use voicecoil::engine::{process_pair, render_offline, Frame, Processor, ProcessorConfig};
 use voicecoil::model::{Curve, Effect, Enclosure, Speaker, Strengths};
 
 struct Counting;
@@ -361,4 +362,118 @@ fn meters_agree_with_the_rendered_signals() {
     // 8 V at 30 Hz drives Driver B to about ±11 mm: inside its ±12 mm curves.
     assert_eq!(meters.out_of_range(), peak > 0.012);
     assert_eq!(meters.divergence_count(), 0);
+}
+
+/// Runs `a`, `b` as a pair and `a1`, `b1` (built alike) one by one over the same blocks, with
+/// the same automation, and returns both results and the pair's allocation count. In block
+/// 9 the strengths start to move; from block 30 to 70 lane `a` is driven at 50 kV (it
+/// diverges and is reset, `b` must not notice).
+fn pair_and_single(
+    spk: &Speaker,
+    strengths_b: Strengths,
+) -> (
+    (Vec<Frame>, Vec<Frame>),
+    (Vec<Frame>, Vec<Frame>),
+    usize,
+    bool,
+) {
+    let cfg = ProcessorConfig::new(FS);
+    let make = |strengths: Strengths, volts: f64| {
+        let mut p = Processor::new(spk, &cfg).unwrap();
+        p.set_strengths(strengths);
+        p.set_drive_gain(volts);
+        p.snap_controls();
+        p
+    };
+    let (mut a, mut a1) = (make(Strengths::all(), 10.0), make(Strengths::all(), 10.0));
+    let (mut b, mut b1) = (make(strengths_b, 4.0), make(strengths_b, 4.0));
+    let paired = a.can_pair(&b);
+    let n = 6_000;
+    let in_a = sine(n, 73.0, 1.0);
+    let in_b: Vec<f32> = sine(n, 1_234.0, 0.7)
+        .iter()
+        .zip(sine(n, 41.0, 0.3))
+        .map(|(x, y)| x + y)
+        .collect();
+    let mut pair = (vec![Frame::default(); n], vec![Frame::default(); n]);
+    let mut single = (vec![Frame::default(); n], vec![Frame::default(); n]);
+    let mut allocs = 0;
+    let (mut start, mut block) = (0, 0);
+    while start < n {
+        let end = (start + [64, 37, 100, 1][block % 4]).min(n);
+        for p in [&mut a, &mut b, &mut a1, &mut b1] {
+            if block == 9 {
+                p.set_strength(Effect::Le, 0.3);
+                p.set_coil_shift_m(0.5e-3);
+            }
+        }
+        let volts_a = if (30..70).contains(&block) { 5e4 } else { 10.0 };
+        a.set_drive_gain(volts_a);
+        a1.set_drive_gain(volts_a);
+        let r = start..end;
+        allocs += allocations(|| {
+            process_pair(
+                &mut a,
+                &mut b,
+                &in_a[r.clone()],
+                &in_b[r.clone()],
+                &mut pair.0[r.clone()],
+                &mut pair.1[r.clone()],
+            )
+        });
+        a1.process(&in_a[r.clone()], &mut single.0[r.clone()]);
+        b1.process(&in_b[r.clone()], &mut single.1[r.clone()]);
+        start = end;
+        block += 1;
+    }
+    assert!(
+        a.meters().divergence_count() > 0,
+        "lane a must diverge at 50 kV"
+    );
+    assert_eq!(
+        a.meters().divergence_count(),
+        a1.meters().divergence_count()
+    );
+    assert_eq!(b.meters().divergence_count(), 0, "lane b must not diverge");
+    assert_eq!(
+        a.meters().peak_excursion_m(),
+        a1.meters().peak_excursion_m()
+    );
+    assert_eq!(
+        b.meters().peak_excursion_m(),
+        b1.meters().peak_excursion_m()
+    );
+    (pair, single, allocs, paired)
+}
+
+#[test]
+fn a_stereo_pair_equals_two_processors_bit_for_bit() {
+    for spk in every_speaker() {
+        let (pair, single, allocs, paired) = pair_and_single(&spk, Strengths::all());
+        assert!(
+            paired,
+            "{}: equal processors must step as a pair",
+            spk.name()
+        );
+        assert_eq!(allocs, 0, "{}: the pair allocated", spk.name());
+        for (lane, (p, s)) in [(&pair.0, &single.0), (&pair.1, &single.1)]
+            .into_iter()
+            .enumerate()
+        {
+            let first = p.iter().zip(s).position(|(p, s)| p != s);
+            assert_eq!(first, None, "{}: lane {lane} differs", spk.name());
+        }
+        assert!(pair.1.iter().any(|f| f.pressure != 0.0));
+    }
+}
+
+#[test]
+fn processors_with_different_controls_run_one_after_the_other() {
+    let spk = preset("driver-b");
+    let mut b_strengths = Strengths::all();
+    b_strengths.set(Effect::Bl, 0.0);
+    let (pair, single, allocs, paired) = pair_and_single(&spk, b_strengths);
+    assert!(!paired, "different strengths cannot share one step");
+    assert_eq!(allocs, 0);
+    assert!(pair == single);
 }

@@ -50,9 +50,8 @@ fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> ((f
     let blocks = (RUN_SECONDS * FS) as usize / block;
     let spk = preset.speaker().unwrap();
     let cfg = processor_config(FS, quality);
-    let mut chans: Vec<ChannelEngine> = (0..2)
-        .map(|_| ChannelEngine::new(&spk, &cfg, controls(8.0), mode(dist_only), block).unwrap())
-        .collect();
+    let [mut left, mut right] = [(); 2]
+        .map(|_| ChannelEngine::new(&spk, &cfg, controls(8.0), mode(dist_only), block).unwrap());
     let factor = voicecoil::engine::Processor::new(&spk, &cfg)
         .unwrap()
         .oversampling_factor();
@@ -62,15 +61,22 @@ fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> ((f
     let input: Vec<f32> = (0..blocks * block)
         .map(|n| (2.0 * std::f64::consts::PI * 50.0 * n as f64 / FS).sin() as f32)
         .collect();
-    let mut io = vec![0.0f32; block];
+    let (mut io_l, mut io_r) = (vec![0.0f32; block], vec![0.0f32; block]);
     let mut per_block: Vec<f64> = (0..RUNS)
         .map(|_| {
             let start = Instant::now();
             for host_block in input.chunks_exact(block) {
-                for ch in &mut chans {
-                    io.copy_from_slice(host_block);
-                    ch.process(&mut io, &gain, mode(dist_only));
-                }
+                io_l.copy_from_slice(host_block);
+                io_r.copy_from_slice(host_block);
+                // As the plugin runs a stereo layout (swap.rs): the pair steps together.
+                ChannelEngine::process_pair(
+                    &mut left,
+                    &mut right,
+                    &mut io_l,
+                    &mut io_r,
+                    &gain,
+                    mode(dist_only),
+                );
             }
             start.elapsed().as_secs_f64() / blocks as f64
         })

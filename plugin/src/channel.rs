@@ -14,7 +14,9 @@
 
 use crate::ramp::Ramp;
 use std::sync::Arc;
-use voicecoil::engine::{EngineError, Frame, Meters, Output, Processor, ProcessorConfig};
+use voicecoil::engine::{
+    process_pair, EngineError, Frame, Meters, Output, Processor, ProcessorConfig,
+};
 use voicecoil::model::{Effect, Speaker, Strengths};
 
 use crate::params::{
@@ -314,50 +316,122 @@ impl ChannelEngine {
             let n = cap.min(io.len() - start);
             let chunk = &mut io[start..start + n];
             self.main.process(chunk, &mut self.main_frames[..n]);
-            if self.linear_running {
-                if self.linear_in_w.is_moving() {
-                    let lin_in = &mut self.linear_in[..n];
-                    for (y, x) in lin_in.iter_mut().zip(chunk.iter()) {
-                        *y = (f64::from(*x) * raised_cosine(self.linear_in_w.next_value())) as f32;
-                    }
-                    self.linear.process(lin_in, &mut self.linear_frames[..n]);
-                } else {
-                    self.linear.process(chunk, &mut self.linear_frames[..n]);
-                }
-            }
-            for k in 0..n {
-                let fading = self.signal_w.iter().any(|w| w.is_moving());
-                let mut w = [0.0; 3];
-                if fading {
-                    for (wk, r) in w.iter_mut().zip(self.signal_w.iter_mut()) {
-                        *wk = r.next_value();
-                    }
-                }
-                let y_main = Self::mix(self.signal, &w, fading, &self.main_frames[k]);
-                self.ms_main += self.level_alpha * (y_main * y_main - self.ms_main);
-                let y = if self.linear_running {
-                    let y_lin = Self::mix(self.signal, &w, fading, &self.linear_frames[k]);
-                    if self.linear_age < self.settle_samples {
-                        self.linear_age += 1;
-                        self.ms_linear = self.ms_main;
-                    } else {
-                        self.ms_linear += self.level_alpha * (y_lin * y_lin - self.ms_linear);
-                    }
-                    let d = self.dist_w.next_value();
-                    let l = self.match_w.next_value();
-                    let g = ((self.ms_linear + 1e-20) / (self.ms_main + 1e-20))
-                        .sqrt()
-                        .clamp(1.0 / LEVEL_MATCH_MAX_GAIN, LEVEL_MATCH_MAX_GAIN);
-                    (y_main - d * y_lin) * (1.0 + l * (g - 1.0))
-                } else {
-                    y_main
-                };
-                let out = y * f64::from(gain[start + k]);
-                chunk[k] = if out.is_finite() { out as f32 } else { 0.0 };
-            }
+            self.run_linear(chunk);
+            self.write_output(chunk, &gain[start..start + n]);
             start += n;
         }
-        // Fades that ended: stop the linear model, drop outputs no longer heard.
+        self.end_block();
+    }
+
+    /// [`ChannelEngine::process`] of two channels (a stereo pair of speakers), with the
+    /// same result bit for bit: their processors step as one pair
+    /// ([`voicecoil::engine::process_pair`]) whenever their controls are in lock step, which
+    /// they are when both got the same [`ChannelEngine::apply`] calls. Never allocates.
+    pub fn process_pair(
+        a: &mut ChannelEngine,
+        b: &mut ChannelEngine,
+        io_a: &mut [f32],
+        io_b: &mut [f32],
+        gain: &[f32],
+        mode: OutputMode,
+    ) {
+        let cap = a.main_frames.len();
+        if io_a.len() != io_b.len() || b.main_frames.len() != cap {
+            a.process(io_a, gain, mode);
+            b.process(io_b, gain, mode);
+            return;
+        }
+        a.update_mode(mode);
+        b.update_mode(mode);
+        let mut start = 0;
+        while start < io_a.len() {
+            let n = cap.min(io_a.len() - start);
+            let chunk_a = &mut io_a[start..start + n];
+            let chunk_b = &mut io_b[start..start + n];
+            process_pair(
+                &mut a.main,
+                &mut b.main,
+                chunk_a,
+                chunk_b,
+                &mut a.main_frames[..n],
+                &mut b.main_frames[..n],
+            );
+            let steady = |c: &ChannelEngine| c.linear_running && !c.linear_in_w.is_moving();
+            if steady(a) && steady(b) {
+                process_pair(
+                    &mut a.linear,
+                    &mut b.linear,
+                    chunk_a,
+                    chunk_b,
+                    &mut a.linear_frames[..n],
+                    &mut b.linear_frames[..n],
+                );
+            } else {
+                a.run_linear(chunk_a);
+                b.run_linear(chunk_b);
+            }
+            a.write_output(chunk_a, &gain[start..start + n]);
+            b.write_output(chunk_b, &gain[start..start + n]);
+            start += n;
+        }
+        a.end_block();
+        b.end_block();
+    }
+
+    /// Runs the linear model over `chunk` into `linear_frames`, if it runs.
+    fn run_linear(&mut self, chunk: &[f32]) {
+        if !self.linear_running {
+            return;
+        }
+        let n = chunk.len();
+        if self.linear_in_w.is_moving() {
+            let lin_in = &mut self.linear_in[..n];
+            for (y, x) in lin_in.iter_mut().zip(chunk.iter()) {
+                *y = (f64::from(*x) * raised_cosine(self.linear_in_w.next_value())) as f32;
+            }
+            self.linear.process(lin_in, &mut self.linear_frames[..n]);
+        } else {
+            self.linear.process(chunk, &mut self.linear_frames[..n]);
+        }
+    }
+
+    /// Overwrites `chunk` with the output signal of the frames the processors just made,
+    /// times `gain`.
+    fn write_output(&mut self, chunk: &mut [f32], gain: &[f32]) {
+        for k in 0..chunk.len() {
+            let fading = self.signal_w.iter().any(|w| w.is_moving());
+            let mut w = [0.0; 3];
+            if fading {
+                for (wk, r) in w.iter_mut().zip(self.signal_w.iter_mut()) {
+                    *wk = r.next_value();
+                }
+            }
+            let y_main = Self::mix(self.signal, &w, fading, &self.main_frames[k]);
+            self.ms_main += self.level_alpha * (y_main * y_main - self.ms_main);
+            let y = if self.linear_running {
+                let y_lin = Self::mix(self.signal, &w, fading, &self.linear_frames[k]);
+                if self.linear_age < self.settle_samples {
+                    self.linear_age += 1;
+                    self.ms_linear = self.ms_main;
+                } else {
+                    self.ms_linear += self.level_alpha * (y_lin * y_lin - self.ms_linear);
+                }
+                let d = self.dist_w.next_value();
+                let l = self.match_w.next_value();
+                let g = ((self.ms_linear + 1e-20) / (self.ms_main + 1e-20))
+                    .sqrt()
+                    .clamp(1.0 / LEVEL_MATCH_MAX_GAIN, LEVEL_MATCH_MAX_GAIN);
+                (y_main - d * y_lin) * (1.0 + l * (g - 1.0))
+            } else {
+                y_main
+            };
+            let out = y * f64::from(gain[k]);
+            chunk[k] = if out.is_finite() { out as f32 } else { 0.0 };
+        }
+    }
+
+    /// Fades that ended: stop the linear model, drop outputs no longer heard.
+    fn end_block(&mut self) {
         if self.dist_w.is_zero() && self.match_w.is_zero() && self.linear_running {
             self.linear_running = false;
         }

@@ -352,9 +352,16 @@ impl EngineSlot {
         };
         match self.fading_out.as_deref_mut() {
             None => {
-                for (ch, buf) in cur.channels.iter_mut().zip(io.iter_mut()) {
+                for ch in cur.channels.iter_mut() {
                     ch.apply(controls);
-                    ch.process(buf, gain, mode);
+                }
+                if let ([a, b], [io_a, io_b]) = (&mut cur.channels[..], &mut io[..]) {
+                    // Stereo: both speakers step as one pair (the same result, less CPU).
+                    ChannelEngine::process_pair(a, b, io_a, io_b, gain, mode);
+                } else {
+                    for (ch, buf) in cur.channels.iter_mut().zip(io.iter_mut()) {
+                        ch.process(buf, gain, mode);
+                    }
                 }
             }
             Some(old) => {

@@ -21,7 +21,9 @@
 //!      M_AP·dq_p/dt = p_box − R_AP·q_p
 //! ```
 
+#[cfg(doc)]
 use super::arith::mul_add;
+use super::lanes::Lane;
 use super::lut::{CurrentLaw, Lut};
 use crate::model::speaker::MAX_CREEP_ELEMENTS;
 use crate::model::{Effect, Enclosure, Speaker, EFFECT_COUNT, GAMMA_AIR, STATIC_PRESSURE_PA};
@@ -100,21 +102,22 @@ impl ChamberK {
     /// chamber, when the cone has enlarged the chamber by `sd_x_m3`; `s_box` blends the linear
     /// and the adiabatic law.
     #[inline(always)]
-    fn pressure_rate<const FUSED: bool>(
+    fn pressure_rate<L: Lane, const FUSED: bool>(
         &self,
-        p: f64,
-        flow_out_m3_s: f64,
-        sd_x_m3: f64,
+        p: L,
+        flow_out_m3_s: L,
+        sd_x_m3: L,
         s_box: f64,
-    ) -> f64 {
-        let flow = mul_add::<FUSED>(p, self.leak_conductance, flow_out_m3_s);
-        let linear = -flow * self.inv_compliance;
+    ) -> L {
+        let k = L::splat;
+        let flow = L::mul_add::<FUSED>(p, k(self.leak_conductance), flow_out_m3_s);
+        let linear = -flow * k(self.inv_compliance);
         if s_box == 0.0 {
             return linear;
         }
-        let volume = (self.volume_m3 + sd_x_m3).max(0.05 * self.volume_m3);
-        let adiabatic = -GAMMA_AIR * (STATIC_PRESSURE_PA + p) / volume * flow;
-        mul_add::<FUSED>(s_box, adiabatic - linear, linear)
+        let volume = (k(self.volume_m3) + sd_x_m3).max(k(0.05 * self.volume_m3));
+        let adiabatic = -k(GAMMA_AIR) * (k(STATIC_PRESSURE_PA) + p) / volume * flow;
+        L::mul_add::<FUSED>(k(s_box), adiabatic - linear, linear)
     }
 }
 
@@ -230,7 +233,7 @@ impl Plant {
 
 /// Effect strengths and the coil shift, with the rest values they imply, cooked whenever a
 /// control moves.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Controls {
     /// Strength of each effect in `[0, 1]`, indexed by [`Effect::index`].
     pub strength: [f64; EFFECT_COUNT],
@@ -291,8 +294,9 @@ impl Controls {
 
 /// Blends a curve value with its rest value: `P(0) + s·(P(x) − P(0))`, slope `s·P'(x)`.
 #[inline(always)]
-fn blend<const FUSED: bool>(value: f64, slope: f64, rest: f64, s: f64) -> (f64, f64) {
-    (mul_add::<FUSED>(s, value - rest, rest), s * slope)
+fn blend<L: Lane, const FUSED: bool>(value: L, slope: L, rest: f64, s: f64) -> (L, L) {
+    let (s, rest) = (L::splat(s), L::splat(rest));
+    (L::mul_add::<FUSED>(s, value - rest, rest), s * slope)
 }
 
 /// Time derivative of the state, and `dq/dt` (m³/s²) of the radiating volume velocity
@@ -302,7 +306,7 @@ fn blend<const FUSED: bool>(value: f64, slope: f64, rest: f64, s: f64) -> (f64, 
 /// guard catches.
 #[inline(always)]
 pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64) {
-    derivative_with::<false>(plant, c, z, u)
+    derivative_lanes::<f64, false>(plant, c, z, u)
 }
 
 /// [`derivative`] with the multiply-adds fused or not ([`mul_add`]).
@@ -313,55 +317,68 @@ pub fn derivative_with<const FUSED: bool>(
     z: &State,
     u: f64,
 ) -> (State, f64) {
+    derivative_lanes::<f64, FUSED>(plant, c, z, u)
+}
+
+/// [`derivative_with`] for every lane of `L` at once (one speaker model and one set of
+/// controls, one state per lane): each lane's result is the one-lane result bit for bit.
+#[inline(always)]
+pub fn derivative_lanes<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    z: &[L; N_STATE],
+    u: L,
+) -> ([L; N_STATE], L) {
     use idx::*;
-    let fma = mul_add::<FUSED>;
+    let k = L::splat;
+    let fma = |a: L, b: L, c: L| L::mul_add::<FUSED>(a, b, c);
     let (x, v, i, i2) = (z[X], z[V], z[I], z[I2]);
-    let mut dz = [0.0; N_STATE];
+    let mut dz = [k(0.0); N_STATE];
 
     // Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) at x in one table look-up.
     let (cv, cd) = if c.curves_on {
-        plant.lut.eval_with::<FUSED>(x)
+        L::curves::<CURVE_COLUMNS, FUSED>(&plant.lut, x)
     } else {
-        (plant.rest_curves, [0.0; CURVE_COLUMNS])
+        (plant.rest_curves.map(k), [k(0.0); CURVE_COLUMNS])
     };
     let s_bl = c.s(Effect::Bl);
     let bl = if s_bl == 0.0 {
-        c.bl_rest
+        k(c.bl_rest)
     } else {
         let b = if c.bl_in_table {
             cv[col::BL]
         } else {
-            plant.bl_lut.eval_with::<FUSED>(x + c.coil_shift_m).0[0]
+            L::curves::<1, FUSED>(&plant.bl_lut, x + k(c.coil_shift_m)).0[0]
         };
-        fma(s_bl, b - c.bl_rest, c.bl_rest)
+        fma(k(s_bl), b - k(c.bl_rest), k(c.bl_rest))
     };
-    let (kms, _) = blend::<FUSED>(cv[col::KMS], cd[col::KMS], c.kms_rest, c.s(Effect::Kms));
-    let (le, dle) = blend::<FUSED>(cv[col::LE], cd[col::LE], c.le_rest, c.s(Effect::Le));
-    let bf = c.s(Effect::FluxModulation) * cv[col::BF];
-    let re = plant.re_ohm * fma(c.s(Effect::Heating) * plant.thermal[4], z[TV], 1.0);
+    let (kms, _) = blend::<L, FUSED>(cv[col::KMS], cd[col::KMS], c.kms_rest, c.s(Effect::Kms));
+    let (le, dle) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], c.le_rest, c.s(Effect::Le));
+    let bf = k(c.s(Effect::FluxModulation)) * cv[col::BF];
+    let re = k(plant.re_ohm) * fma(k(c.s(Effect::Heating) * plant.thermal[4]), z[TV], k(1.0));
 
     // Electrical branch (series Re, Le(x); L2(x) ∥ R2(x)).
     let (r2, i_r2, fm2) = if plant.has_l2r2 {
-        let (l2, dl2) = blend::<FUSED>(cv[col::L2], cd[col::L2], c.l2_rest, c.s(Effect::L2));
-        let (r2, _) = blend::<FUSED>(cv[col::R2], cd[col::R2], c.r2_rest, c.s(Effect::R2));
+        let (l2, dl2) = blend::<L, FUSED>(cv[col::L2], cd[col::L2], c.l2_rest, c.s(Effect::L2));
+        let (r2, _) = blend::<L, FUSED>(cv[col::R2], cd[col::R2], c.r2_rest, c.s(Effect::R2));
         let i_r2 = i - i2;
         dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) / l2;
         // Reluctance uses the curve's own slope (see below), not the blended one.
-        (r2, i_r2, 0.5 * i2 * i2 * cd[col::L2])
+        (r2, i_r2, k(0.5) * i2 * i2 * cd[col::L2])
     } else {
-        (0.0, 0.0, 0.0)
+        (k(0.0), k(0.0), k(0.0))
     };
     // Inductance versus current (flux linkage ψ = Le(x)·g(i)·i): incremental inductance
     // Le·(g + i·g'), motional term Le'·g·i·v, co-energy Le·G(i) with G = ∫ g(j) j dj.
     let (g, g_inc, co_energy) = match &plant.le_i {
         Some(law) if c.s(Effect::LeCurrent) > 0.0 => {
-            let s_li = c.s(Effect::LeCurrent);
-            let (gv, dg, big) = law.eval(i);
-            let g = 1.0 + s_li * (gv - 1.0);
-            let half_i2 = 0.5 * i * i;
+            let s_li = k(c.s(Effect::LeCurrent));
+            let (gv, dg, big) = L::current_law(law, i);
+            let g = k(1.0) + s_li * (gv - k(1.0));
+            let half_i2 = k(0.5) * i * i;
             (g, g + s_li * dg * i, half_i2 + s_li * (big - half_i2))
         }
-        _ => (1.0, 1.0, 0.5 * i * i),
+        _ => (k(1.0), k(1.0), k(0.5) * i * i),
     };
     // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
     let drive = fma(-re, i, u);
@@ -369,47 +386,47 @@ pub fn derivative_with<const FUSED: bool>(
     dz[I] = (drive - losses - dle * g * v * i) / (le * g_inc);
 
     // Suspension with creep.
-    let mut x_creep = 0.0;
-    for k in 0..plant.creep_count {
-        x_creep += z[C0 + k];
+    let mut x_creep = k(0.0);
+    for n in 0..plant.creep_count {
+        x_creep = x_creep + z[C0 + n];
     }
     let f_spring = kms * (x - x_creep);
-    for k in 0..plant.creep_count {
-        let (kc, inv_rc) = plant.creep[k];
-        dz[C0 + k] = fma(-kc, z[C0 + k], f_spring) * inv_rc;
+    for n in 0..plant.creep_count {
+        let (kc, inv_rc) = plant.creep[n];
+        dz[C0 + n] = fma(k(-kc), z[C0 + n], f_spring) * k(inv_rc);
     }
     let s_creep = c.s(Effect::Creep);
     let f_suspension = if s_creep == 1.0 {
         f_spring
     } else {
-        kms * fma(-s_creep, x_creep, x)
+        kms * fma(k(-s_creep), x_creep, x)
     };
 
     // Acoustic load: pressure pushing the cone outwards, and the radiated dq/dt.
     let s_box = c.s(Effect::BoxCompression);
-    let sd = plant.sd_m2;
+    let sd = k(plant.sd_m2);
     let (p_cone, port_accel) = match plant.acoustic {
-        Acoustic::Baffle => (0.0, 0.0),
+        Acoustic::Baffle => (k(0.0), k(0.0)),
         Acoustic::Sealed(ch) => {
             let flow = sd * v;
-            dz[PB] = ch.pressure_rate::<FUSED>(z[PB], flow, sd * x, s_box);
-            (fma(-ch.absorption, flow, z[PB]), 0.0)
+            dz[PB] = ch.pressure_rate::<L, FUSED>(z[PB], flow, sd * x, s_box);
+            (fma(k(-ch.absorption), flow, z[PB]), k(0.0))
         }
         Acoustic::Vented(ch, inv_map, rap) => {
             let flow = fma(sd, v, z[QP]);
-            dz[PB] = ch.pressure_rate::<FUSED>(z[PB], flow, sd * x, s_box);
-            let p_box = fma(-ch.absorption, flow, z[PB]);
-            dz[QP] = fma(-rap, z[QP], p_box) * inv_map;
+            dz[PB] = ch.pressure_rate::<L, FUSED>(z[PB], flow, sd * x, s_box);
+            let p_box = fma(k(-ch.absorption), flow, z[PB]);
+            dz[QP] = fma(k(-rap), z[QP], p_box) * k(inv_map);
             (p_box, dz[QP])
         }
         Acoustic::Bandpass(rear, front, inv_map, rap) => {
             let rear_flow = sd * v;
-            dz[PR] = rear.pressure_rate::<FUSED>(z[PR], rear_flow, sd * x, s_box);
-            let p_rear = fma(-rear.absorption, rear_flow, z[PR]);
+            dz[PR] = rear.pressure_rate::<L, FUSED>(z[PR], rear_flow, sd * x, s_box);
+            let p_rear = fma(k(-rear.absorption), rear_flow, z[PR]);
             let front_flow = fma(-sd, v, z[QP]);
-            dz[PB] = front.pressure_rate::<FUSED>(z[PB], front_flow, -sd * x, s_box);
-            let p_front = fma(-front.absorption, front_flow, z[PB]);
-            dz[QP] = fma(-rap, z[QP], p_front) * inv_map;
+            dz[PB] = front.pressure_rate::<L, FUSED>(z[PB], front_flow, -sd * x, s_box);
+            let p_front = fma(k(-front.absorption), front_flow, z[PB]);
+            dz[QP] = fma(k(-rap), z[QP], p_front) * k(inv_map);
             (p_rear - p_front, dz[QP])
         }
     };
@@ -419,18 +436,18 @@ pub fn derivative_with<const FUSED: bool>(
     // themselves, so that "reluctance alone" (the paper's separated nonlinearity, every other
     // parameter at rest) is the force of the real curves; with Le(x), L2(x) and the
     // reluctance force all on, the model is conservative (tests/engine_numerics.rs).
-    let f_reluctance = c.s(Effect::Reluctance) * fma(co_energy, cd[col::LE], fm2);
+    let f_reluctance = k(c.s(Effect::Reluctance)) * fma(co_energy, cd[col::LE], fm2);
     let f_motor = fma(fma(bf, i, bl), i, f_reluctance);
-    let f_load = fma(-plant.rms, v, fma(sd, p_cone, -f_suspension));
+    let f_load = fma(k(-plant.rms), v, fma(sd, p_cone, -f_suspension));
     dz[X] = v;
-    dz[V] = (f_motor + f_load) * plant.inv_mms;
+    dz[V] = (f_motor + f_load) * k(plant.inv_mms);
 
     // Thermal circuit (paper Fig. 2).
     let [g_tv, inv_ctv, g_tm, inv_ctm, _] = plant.thermal;
     let power = fma(re * i, i, r2 * i_r2 * i_r2);
-    let flow_vm = (z[TV] - z[TM]) * g_tv;
-    dz[TV] = (power - flow_vm) * inv_ctv;
-    dz[TM] = fma(-z[TM], g_tm, flow_vm) * inv_ctm;
+    let flow_vm = (z[TV] - z[TM]) * k(g_tv);
+    dz[TV] = (power - flow_vm) * k(inv_ctv);
+    dz[TM] = fma(-z[TM], k(g_tm), flow_vm) * k(inv_ctm);
 
     let q_dot = match plant.acoustic {
         Acoustic::Bandpass(..) => port_accel,

@@ -4,21 +4,21 @@
 //!
 //! Real-time contract: [`rk4_step`] never allocates or panics.
 
-use super::arith::mul_add;
-use super::dynamics::{derivative_with, Controls, Plant, State, N_STATE};
+use super::dynamics::{derivative_lanes, Controls, Plant, State, N_STATE};
+use super::lanes::Lane;
 
 #[inline(always)]
-fn axpy<const FUSED: bool>(z: &State, h: f64, k: &State) -> State {
+fn axpy<L: Lane, const FUSED: bool>(z: &[L; N_STATE], h: f64, k: &[L; N_STATE]) -> [L; N_STATE] {
     let mut out = *z;
     for n in 0..N_STATE {
-        out[n] = mul_add::<FUSED>(h, k[n], z[n]);
+        out[n] = L::mul_add::<FUSED>(L::splat(h), k[n], z[n]);
     }
     out
 }
 
 /// One RK4 step of length `h_s` from state `z` at time t, with the voltage at t, t + h/2 and
 /// t + h. Returns the new state and dq/dt at time t (from the first stage). `FUSED` chooses
-/// fused multiply-adds ([`mul_add`]): `false` except in code compiled for FMA.
+/// fused multiply-adds ([`super::arith::mul_add`]): `false` except in code compiled for FMA.
 #[inline(always)]
 pub fn rk4_step<const FUSED: bool>(
     plant: &Plant,
@@ -29,16 +29,31 @@ pub fn rk4_step<const FUSED: bool>(
     u_end: f64,
     h_s: f64,
 ) -> (State, f64) {
+    rk4_lanes::<f64, FUSED>(plant, controls, z, u_start, u_mid, u_end, h_s)
+}
+
+/// [`rk4_step`] for every lane of `L` at once (one model and one set of controls, one state
+/// and one drive voltage per lane); each lane's result is the one-lane result bit for bit.
+#[inline(always)]
+pub fn rk4_lanes<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    controls: &Controls,
+    z: &[L; N_STATE],
+    u_start: L,
+    u_mid: L,
+    u_end: L,
+    h_s: f64,
+) -> ([L; N_STATE], L) {
     let (p, c) = (plant, controls);
-    let (k1, q_dot) = derivative_with::<FUSED>(p, c, z, u_start);
-    let (k2, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, 0.5 * h_s, &k1), u_mid);
-    let (k3, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, 0.5 * h_s, &k2), u_mid);
-    let (k4, _) = derivative_with::<FUSED>(p, c, &axpy::<FUSED>(z, h_s, &k3), u_end);
+    let (k1, q_dot) = derivative_lanes::<L, FUSED>(p, c, z, u_start);
+    let (k2, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, 0.5 * h_s, &k1), u_mid);
+    let (k3, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, 0.5 * h_s, &k2), u_mid);
+    let (k4, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, h_s, &k3), u_end);
     let mut out = *z;
-    let w = h_s / 6.0;
+    let w = L::splat(h_s / 6.0);
     for n in 0..N_STATE {
-        let sum = mul_add::<FUSED>(2.0, k2[n] + k3[n], k1[n] + k4[n]);
-        out[n] = mul_add::<FUSED>(w, sum, z[n]);
+        let sum = L::mul_add::<FUSED>(L::splat(2.0), k2[n] + k3[n], k1[n] + k4[n]);
+        out[n] = L::mul_add::<FUSED>(w, sum, z[n]);
     }
     (out, q_dot)
 }

@@ -9,6 +9,7 @@ pub mod arith;
 pub mod doppler;
 pub mod dynamics;
 pub mod integrator;
+pub mod lanes;
 pub mod lut;
 pub mod meters;
 pub mod oversample;
@@ -18,5 +19,7 @@ pub mod smoothing;
 pub mod stability;
 
 pub use meters::Meters;
-pub use processor::{EngineError, Frame, Output, Oversampling, Processor, ProcessorConfig};
+pub use processor::{
+    process_pair, EngineError, Frame, Output, Oversampling, Processor, ProcessorConfig,
+};
 pub use render::{render_offline, render_until, render_with};

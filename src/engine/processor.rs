@@ -13,7 +13,8 @@
 
 use super::doppler::DelayLine;
 use super::dynamics::{idx, Controls, Plant, State, N_STATE};
-use super::integrator::rk4_step;
+use super::integrator::{rk4_lanes, rk4_step};
+use super::lanes::F64x2;
 use super::meters::{MeterState, Meters};
 use super::oversample::{
     Decimator, Upsampler, DECIMATED_CHANNELS, DOWN_TAPS_PER_PHASE, UP_TAPS_PER_PHASE,
@@ -199,6 +200,8 @@ pub struct Processor {
     /// Internal x, i, ΔT at the last emission (for meters and the out-of-range check).
     emitted_state: [f64; 3],
     z: State,
+    /// The drive voltage of the current host sample (V).
+    u: f64,
     phase: usize,
     drive: Smoother,
     strength: [Smoother; EFFECT_COUNT],
@@ -218,6 +221,9 @@ pub struct Processor {
     /// The CPU runs the AVX2 + FMA variant of the per-sample loop (always false off x86-64).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     fused: bool,
+    /// Fingerprint of the speaker the plant was cooked from: two processors with the same
+    /// fingerprint, rate and controls can step as one pair ([`process_pair`]).
+    model_key: u64,
 }
 
 /// Whether this CPU supports AVX2 and FMA (x86-64 only; detected once per processor).
@@ -230,6 +236,15 @@ fn has_avx2_fma() -> bool {
     {
         false
     }
+}
+
+/// A hash of everything the plant is cooked from (the speaker's full debug form, which
+/// prints every number exactly).
+fn model_key(speaker: &Speaker) -> u64 {
+    use std::hash::{DefaultHasher, Hasher};
+    let mut h = DefaultHasher::new();
+    h.write(format!("{speaker:?}").as_bytes());
+    h.finish()
 }
 
 fn intersect(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
@@ -319,6 +334,7 @@ impl Processor {
             temperature_delay: HostDelay::new(DOWN_TAPS_PER_PHASE / 2 + ring_len),
             emitted_state: [0.0; 3],
             z: [0.0; N_STATE],
+            u: 0.0,
             phase: factor - 1,
             drive: Smoother::new(1.0, ramp),
             strength: [Smoother::new(1.0, ramp); EFFECT_COUNT],
@@ -333,6 +349,7 @@ impl Processor {
             meters: Arc::new(Meters::default()),
             latency,
             fused: has_avx2_fma(),
+            model_key: model_key(speaker),
             plant,
         };
         p.recook();
@@ -504,6 +521,22 @@ impl Processor {
 
     #[inline(always)]
     fn tick<const FUSED: bool>(&mut self, input: f64) -> Frame {
+        self.tick_begin::<FUSED>(input);
+        let mut emitted = [0.0; DECIMATED_CHANNELS];
+        for k in 0..self.factor {
+            let (u0, uh, u1) = self.step_voltages(k);
+            let z = self.z;
+            let (p, c, h) = (&self.plant, &self.controls, self.step_s);
+            let (next, q_dot) = rk4_step::<FUSED>(p, c, &z, u0, uh, u1, h);
+            self.step_end::<FUSED>(&z, &next, q_dot, &mut emitted);
+        }
+        self.tick_end(emitted)
+    }
+
+    /// The start of a host sample: the smoothers advance, and the drive voltage `u` (V) is
+    /// upsampled into `up_buf`.
+    #[inline(always)]
+    fn tick_begin<const FUSED: bool>(&mut self, input: f64) {
         let gain = self.drive.next_value();
         if self.moving_samples > 0 {
             self.moving_samples -= 1;
@@ -514,28 +547,31 @@ impl Processor {
             self.recook();
         }
         let u = input * gain;
-        let u = if u.is_finite() {
+        self.u = if u.is_finite() {
             u.clamp(-MAX_VOLTS, MAX_VOLTS)
         } else {
             0.0
         };
-        let mut up_buf = std::mem::take(&mut self.up_buf);
-        self.up.push_with::<FUSED>(u, &mut up_buf);
-        let m = self.factor;
-        let mut emitted = [0.0; DECIMATED_CHANNELS];
-        // Step s = M·n − 1 uses the carried half-step values, then steps M·n … M·n + M − 2.
-        self.step::<FUSED>(self.carry[0], self.carry[1], up_buf[0], &mut emitted);
-        for k in 0..m - 1 {
-            self.step::<FUSED>(
-                up_buf[2 * k],
-                up_buf[2 * k + 1],
-                up_buf[2 * k + 2],
-                &mut emitted,
-            );
-        }
-        self.carry = [up_buf[2 * m - 2], up_buf[2 * m - 1]];
-        self.up_buf = up_buf;
+        self.up.push_with::<FUSED>(self.u, &mut self.up_buf);
+    }
 
+    /// Voltages at the start, middle and end of internal step `k` of this host sample: step
+    /// s = M·n − 1 uses the carried half-step values, then come steps M·n … M·n + M − 2.
+    #[inline(always)]
+    fn step_voltages(&self, k: usize) -> (f64, f64, f64) {
+        let b = &self.up_buf;
+        if k == 0 {
+            (self.carry[0], self.carry[1], b[0])
+        } else {
+            (b[2 * k - 2], b[2 * k - 1], b[2 * k])
+        }
+    }
+
+    /// The end of a host sample: carry the last half step, delay, meter, and emit.
+    #[inline(always)]
+    fn tick_end(&mut self, emitted: [f64; DECIMATED_CHANNELS]) -> Frame {
+        let m = self.factor;
+        self.carry = [self.up_buf[2 * m - 2], self.up_buf[2 * m - 1]];
         let out = if self.ring_active {
             // Delay every channel but pressure by the Doppler guard (pressure is delayed by the
             // Doppler line itself).
@@ -554,7 +590,7 @@ impl Processor {
         };
         let [x_now, i_now, t_now] = self.emitted_state;
         let frame = Frame {
-            voltage: self.voltage_delay.push(u),
+            voltage: self.voltage_delay.push(self.u),
             current: out[CH_I],
             displacement: out[CH_X],
             velocity: out[CH_V],
@@ -568,18 +604,17 @@ impl Processor {
         frame
     }
 
-    /// One internal step from the current state; records the state at the step's start.
+    /// Everything of one internal step after RK4 took the state from `z` to `next` (with
+    /// `q_dot` at the step's start): the Doppler line, the decimator, the emission, and the
+    /// guard that resets a divergent state.
     #[inline(always)]
-    fn step<const FUSED: bool>(
+    fn step_end<const FUSED: bool>(
         &mut self,
-        u0: f64,
-        uh: f64,
-        u1: f64,
+        z: &State,
+        next: &State,
+        q_dot: f64,
         emitted: &mut [f64; DECIMATED_CHANNELS],
     ) {
-        let z = self.z;
-        let (p, c, h) = (&self.plant, &self.controls, self.step_s);
-        let (next, q_dot) = rk4_step::<FUSED>(p, c, &z, u0, uh, u1, h);
         self.line.push(q_dot);
         let doppler = self.controls.strength[Effect::Doppler.index()];
         let x_doppler = (doppler * z[idx::X]).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
@@ -600,8 +635,8 @@ impl Processor {
         } else {
             self.phase + 1
         };
-        if is_sane(&next) {
-            self.z = next;
+        if is_sane(next) {
+            self.z = *next;
         } else {
             self.z = [0.0; N_STATE];
             self.clear_history();
@@ -614,6 +649,118 @@ impl Processor {
             *emitted = [0.0; DECIMATED_CHANNELS];
             self.emitted_state = [0.0; 3];
         }
+    }
+
+    /// Whether `self` and `other` step as one pair in [`process_pair`] now: the same speaker
+    /// model, rate and build, and controls in lock step (equal now, and moving the same way).
+    pub fn can_pair(&self, other: &Processor) -> bool {
+        self.model_key == other.model_key
+            && self.factor == other.factor
+            && self.step_s == other.step_s
+            && self.fused == other.fused
+            && self.controls == other.controls
+            && self.strength == other.strength
+            && self.shift == other.shift
+            && self.moving_samples == other.moving_samples
+    }
+}
+
+/// Processes one block of two processors, e.g. the left and right speakers of a stereo
+/// plugin: the same as `a.process(input_a, out_a)` followed by `b.process(input_b, out_b)`,
+/// bit for bit, but when both run the same speaker model at the same rate with the same
+/// controls (strengths and coil shift; the drive gains may differ) their states step as the
+/// two lanes of one vector ([`F64x2`]), which costs little more than one processor. Otherwise
+/// (or if the block lengths differ) they run one after the other. Never allocates, locks or
+/// panics.
+pub fn process_pair(
+    a: &mut Processor,
+    b: &mut Processor,
+    input_a: &[f32],
+    input_b: &[f32],
+    out_a: &mut [Frame],
+    out_b: &mut [Frame],
+) {
+    let n = input_a.len().min(out_a.len());
+    if !a.can_pair(b) || input_b.len().min(out_b.len()) != n {
+        a.process(input_a, out_a);
+        b.process(input_b, out_b);
+        return;
+    }
+    let (input_a, input_b, out_a, out_b) = (
+        &input_a[..n],
+        &input_b[..n],
+        &mut out_a[..n],
+        &mut out_b[..n],
+    );
+    #[cfg(target_arch = "x86_64")]
+    if a.fused {
+        // SAFETY: AVX2 and FMA were detected on this CPU when the processors were built.
+        unsafe { process_pair_avx2_fma(a, b, input_a, input_b, out_a, out_b) };
+    } else {
+        process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
+    a.meter_state.publish(&a.meters);
+    b.meter_state.publish(&b.meters);
+}
+
+/// [`process_pair_samples`] compiled for AVX2 and FMA (see `Processor::process_avx2_fma`).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn process_pair_avx2_fma(
+    a: &mut Processor,
+    b: &mut Processor,
+    input_a: &[f32],
+    input_b: &[f32],
+    out_a: &mut [Frame],
+    out_b: &mut [Frame],
+) {
+    process_pair_samples::<true>(a, b, input_a, input_b, out_a, out_b);
+}
+
+/// The per-sample loop of a pair ([`Processor::can_pair`] holds, and all four slices have
+/// one length): each processor's own smoothing, filters, Doppler line, guard and meters, and
+/// one RK4 step on both states per internal step. The controls stay equal because both
+/// smoothers start equal and advance alike.
+#[inline(always)]
+fn process_pair_samples<const FUSED: bool>(
+    a: &mut Processor,
+    b: &mut Processor,
+    input_a: &[f32],
+    input_b: &[f32],
+    out_a: &mut [Frame],
+    out_b: &mut [Frame],
+) {
+    for n in 0..out_a.len() {
+        a.tick_begin::<FUSED>(input_a[n] as f64);
+        b.tick_begin::<FUSED>(input_b[n] as f64);
+        let mut emitted_a = [0.0; DECIMATED_CHANNELS];
+        let mut emitted_b = [0.0; DECIMATED_CHANNELS];
+        for k in 0..a.factor {
+            let (ua0, uah, ua1) = a.step_voltages(k);
+            let (ub0, ubh, ub1) = b.step_voltages(k);
+            let (za, zb) = (a.z, b.z);
+            let z: [F64x2; N_STATE] = std::array::from_fn(|s| F64x2::new(za[s], zb[s]));
+            let (next, q_dot) = rk4_lanes::<F64x2, FUSED>(
+                &a.plant,
+                &a.controls,
+                &z,
+                F64x2::new(ua0, ub0),
+                F64x2::new(uah, ubh),
+                F64x2::new(ua1, ub1),
+                a.step_s,
+            );
+            let next_a: State = std::array::from_fn(|s| next[s].0[0]);
+            let next_b: State = std::array::from_fn(|s| next[s].0[1]);
+            a.step_end::<FUSED>(&za, &next_a, q_dot.0[0], &mut emitted_a);
+            b.step_end::<FUSED>(&zb, &next_b, q_dot.0[1], &mut emitted_b);
+        }
+        out_a[n] = a.tick_end(emitted_a);
+        out_b[n] = b.tick_end(emitted_b);
     }
 }
 
@@ -734,5 +881,51 @@ mod tests {
         speaker.enclosure = Enclosure::InfiniteBaffle;
         let (fused, portable) = (render(&speaker, 2, true), render(&speaker, 2, false));
         compare(&fused, &portable, "infinite baffle");
+    }
+
+    /// The portable build of the pair (the fused one is tested in tests/engine_realtime.rs):
+    /// each lane equals its processor run alone, bit for bit.
+    #[test]
+    fn portable_pair_equals_two_processors() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-b.toml");
+        let speaker = Speaker::from_preset_file(&path).unwrap();
+        let make = |volts: f64| {
+            let mut p = Processor::new(&speaker, &ProcessorConfig::new(48_000.0)).unwrap();
+            p.fused = false;
+            p.set_strengths(Strengths::all());
+            p.set_drive_gain(volts);
+            p.snap_controls();
+            p
+        };
+        let (mut a, mut b, mut a1, mut b1) = (make(12.0), make(3.0), make(12.0), make(3.0));
+        assert!(a.can_pair(&b));
+        let tone = |f: f64| -> Vec<f32> {
+            (0..4_000)
+                .map(|n| (2.0 * std::f64::consts::PI * f * n as f64 / 48_000.0).sin() as f32)
+                .collect()
+        };
+        let (in_a, in_b) = (tone(55.0), tone(2_345.0));
+        let mut out = [(); 4].map(|_| vec![Frame::default(); 4_000]);
+        let [pa, pb, sa, sb] = &mut out;
+        for (k, r) in (0..4_000).step_by(64).map(|s| s..s + 64).enumerate() {
+            if k == 5 {
+                for p in [&mut a, &mut b, &mut a1, &mut b1] {
+                    p.set_strength(Effect::Kms, 0.5);
+                }
+            }
+            let r = r.start..r.end.min(4_000);
+            process_pair(
+                &mut a,
+                &mut b,
+                &in_a[r.clone()],
+                &in_b[r.clone()],
+                &mut pa[r.clone()],
+                &mut pb[r.clone()],
+            );
+            a1.process(&in_a[r.clone()], &mut sa[r.clone()]);
+            b1.process(&in_b[r.clone()], &mut sb[r.clone()]);
+        }
+        assert!(pa == sa && pb == sb);
+        assert!(pa != pb);
     }
 }
