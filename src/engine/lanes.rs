@@ -58,80 +58,283 @@ impl Lane for f64 {
     }
 }
 
-/// Two channels in lock step (lane 0, lane 1).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[repr(C, align(16))]
-pub struct F64x2(pub [f64; 2]);
+/// Two channels in lock step (lane 0, lane 1): one SSE2 register on x86-64 (so the pair
+/// stays packed through the whole step), two `f64` elsewhere.
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct F64x2(imp::Raw);
 
 impl F64x2 {
     /// Lane 0 from `a`, lane 1 from `b`.
     #[inline(always)]
     pub fn new(a: f64, b: f64) -> F64x2 {
-        F64x2([a, b])
+        F64x2(imp::new(a, b))
     }
 
+    /// Both lanes.
     #[inline(always)]
-    fn map2(self, other: F64x2, f: impl Fn(f64, f64) -> f64) -> F64x2 {
-        F64x2([f(self.0[0], other.0[0]), f(self.0[1], other.0[1])])
+    pub fn to_array(self) -> [f64; 2] {
+        imp::to_array(self.0)
+    }
+
+    /// Lane `lane` (0 or 1; any other value reads lane 1).
+    #[inline(always)]
+    pub fn lane(self, lane: usize) -> f64 {
+        self.to_array()[lane.min(1)]
     }
 }
 
-macro_rules! lane_op {
-    ($trait:ident, $method:ident, $op:tt) => {
-        impl $trait for F64x2 {
-            type Output = F64x2;
-            #[inline(always)]
-            fn $method(self, other: F64x2) -> F64x2 {
-                self.map2(other, |a, b| a $op b)
-            }
-        }
-    };
+impl PartialEq for F64x2 {
+    fn eq(&self, other: &F64x2) -> bool {
+        self.to_array() == other.to_array()
+    }
 }
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
+
+impl Add for F64x2 {
+    type Output = F64x2;
+    #[inline(always)]
+    fn add(self, other: F64x2) -> F64x2 {
+        F64x2(imp::add(self.0, other.0))
+    }
+}
+
+impl Sub for F64x2 {
+    type Output = F64x2;
+    #[inline(always)]
+    fn sub(self, other: F64x2) -> F64x2 {
+        F64x2(imp::sub(self.0, other.0))
+    }
+}
+
+impl Mul for F64x2 {
+    type Output = F64x2;
+    #[inline(always)]
+    fn mul(self, other: F64x2) -> F64x2 {
+        F64x2(imp::mul(self.0, other.0))
+    }
+}
+
+impl Div for F64x2 {
+    type Output = F64x2;
+    #[inline(always)]
+    fn div(self, other: F64x2) -> F64x2 {
+        F64x2(imp::div(self.0, other.0))
+    }
+}
 
 impl Neg for F64x2 {
     type Output = F64x2;
     #[inline(always)]
     fn neg(self) -> F64x2 {
-        F64x2([-self.0[0], -self.0[1]])
+        F64x2(imp::neg(self.0))
     }
 }
 
 impl Lane for F64x2 {
     #[inline(always)]
     fn splat(v: f64) -> F64x2 {
-        F64x2([v, v])
+        F64x2(imp::splat(v))
     }
     #[inline(always)]
     fn mul_add<const FUSED: bool>(a: F64x2, b: F64x2, c: F64x2) -> F64x2 {
-        F64x2([
-            mul_add::<FUSED>(a.0[0], b.0[0], c.0[0]),
-            mul_add::<FUSED>(a.0[1], b.0[1], c.0[1]),
-        ])
+        if FUSED {
+            F64x2(imp::fused_mul_add(a.0, b.0, c.0))
+        } else {
+            a * b + c
+        }
     }
     #[inline(always)]
     fn max(self, other: F64x2) -> F64x2 {
-        self.map2(other, f64::max)
+        F64x2(imp::max(self.0, other.0))
     }
     #[inline(always)]
     fn curves<const C: usize, const FUSED: bool>(
         lut: &Lut<C>,
         x_m: F64x2,
     ) -> ([F64x2; C], [F64x2; C]) {
-        let (va, da) = lut.eval_with::<FUSED>(x_m.0[0]);
-        let (vb, db) = lut.eval_with::<FUSED>(x_m.0[1]);
+        let [xa, xb] = x_m.to_array();
+        let (va, da) = lut.eval_with::<FUSED>(xa);
+        let (vb, db) = lut.eval_with::<FUSED>(xb);
         (
-            std::array::from_fn(|j| F64x2([va[j], vb[j]])),
-            std::array::from_fn(|j| F64x2([da[j], db[j]])),
+            std::array::from_fn(|j| F64x2::new(va[j], vb[j])),
+            std::array::from_fn(|j| F64x2::new(da[j], db[j])),
         )
     }
     #[inline(always)]
     fn current_law(law: &CurrentLaw, i_a: F64x2) -> (F64x2, F64x2, F64x2) {
-        let (ga, dga, ba) = law.eval(i_a.0[0]);
-        let (gb, dgb, bb) = law.eval(i_a.0[1]);
-        (F64x2([ga, gb]), F64x2([dga, dgb]), F64x2([ba, bb]))
+        let [ia, ib] = i_a.to_array();
+        let (ga, dga, ba) = law.eval(ia);
+        let (gb, dgb, bb) = law.eval(ib);
+        (F64x2::new(ga, gb), F64x2::new(dga, dgb), F64x2::new(ba, bb))
+    }
+}
+
+/// SSE2 (part of every x86-64 CPU): each operation is the IEEE operation per lane, as the
+/// scalar one.
+#[cfg(target_arch = "x86_64")]
+mod imp {
+    use std::arch::x86_64::*;
+
+    pub type Raw = __m128d;
+
+    #[inline(always)]
+    pub fn new(a: f64, b: f64) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_set_pd(b, a) }
+    }
+    #[inline(always)]
+    pub fn splat(v: f64) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_set1_pd(v) }
+    }
+    #[inline(always)]
+    pub fn to_array(v: Raw) -> [f64; 2] {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { [_mm_cvtsd_f64(v), _mm_cvtsd_f64(_mm_unpackhi_pd(v, v))] }
+    }
+    #[inline(always)]
+    pub fn add(a: Raw, b: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_add_pd(a, b) }
+    }
+    #[inline(always)]
+    pub fn sub(a: Raw, b: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_sub_pd(a, b) }
+    }
+    #[inline(always)]
+    pub fn mul(a: Raw, b: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_mul_pd(a, b) }
+    }
+    #[inline(always)]
+    pub fn div(a: Raw, b: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_div_pd(a, b) }
+    }
+    /// Flips the sign bit, as scalar negation does.
+    #[inline(always)]
+    pub fn neg(a: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe { _mm_xor_pd(a, _mm_set1_pd(-0.0)) }
+    }
+    /// [`f64::max`] per lane: a NaN lane of `a` gives `b`'s (`maxpd` returns its second
+    /// operand when either is NaN), and a NaN lane of `b` gives `a`'s (the mask).
+    #[inline(always)]
+    pub fn max(a: Raw, b: Raw) -> Raw {
+        // SAFETY: SSE2 is part of every x86-64 CPU.
+        unsafe {
+            let m = _mm_max_pd(a, b);
+            let b_nan = _mm_cmpunord_pd(b, b);
+            _mm_or_pd(_mm_and_pd(b_nan, a), _mm_andnot_pd(b_nan, m))
+        }
+    }
+    /// `a·b + c` with one rounding.
+    #[inline(always)]
+    pub fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
+        // SAFETY: only reached with `FUSED`, i.e. inside code compiled for FMA, which runs
+        // only on CPUs that have it (see `Processor::process`).
+        unsafe { _mm_fmadd_pd(a, b, c) }
+    }
+}
+
+/// Two `f64` per value where there is no x86-64 SIMD.
+#[cfg(not(target_arch = "x86_64"))]
+mod imp {
+    pub type Raw = [f64; 2];
+
+    #[inline(always)]
+    pub fn new(a: f64, b: f64) -> Raw {
+        [a, b]
+    }
+    #[inline(always)]
+    pub fn splat(v: f64) -> Raw {
+        [v, v]
+    }
+    #[inline(always)]
+    pub fn to_array(v: Raw) -> [f64; 2] {
+        v
+    }
+    #[inline(always)]
+    pub fn add(a: Raw, b: Raw) -> Raw {
+        [a[0] + b[0], a[1] + b[1]]
+    }
+    #[inline(always)]
+    pub fn sub(a: Raw, b: Raw) -> Raw {
+        [a[0] - b[0], a[1] - b[1]]
+    }
+    #[inline(always)]
+    pub fn mul(a: Raw, b: Raw) -> Raw {
+        [a[0] * b[0], a[1] * b[1]]
+    }
+    #[inline(always)]
+    pub fn div(a: Raw, b: Raw) -> Raw {
+        [a[0] / b[0], a[1] / b[1]]
+    }
+    #[inline(always)]
+    pub fn neg(a: Raw) -> Raw {
+        [-a[0], -a[1]]
+    }
+    #[inline(always)]
+    pub fn max(a: Raw, b: Raw) -> Raw {
+        [a[0].max(b[0]), a[1].max(b[1])]
+    }
+    #[inline(always)]
+    pub fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
+        [a[0].mul_add(b[0], c[0]), a[1].mul_add(b[1], c[1])]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Each packed operation is the scalar one per lane, NaN and infinities included (a
+    /// `maxpd` with the operands swapped, or a negation by subtraction, would differ).
+    #[test]
+    fn packed_operations_equal_the_scalar_ones_lane_by_lane() {
+        let values = [
+            0.0,
+            -0.0,
+            1.5,
+            -2.25,
+            1e300,
+            f64::INFINITY,
+            -f64::INFINITY,
+            f64::NAN,
+        ];
+        let same = |x: f64, y: f64| x.to_bits() == y.to_bits() || (x.is_nan() && y.is_nan());
+        for &a in &values {
+            for &b in &values {
+                for &c in &values {
+                    let (pa, pb, pc) = (F64x2::new(a, b), F64x2::new(b, c), F64x2::new(c, a));
+                    let lanes = |v: F64x2| v.to_array();
+                    let checks: [(F64x2, [f64; 2]); 6] = [
+                        (pa + pb, [a + b, b + c]),
+                        (pa - pb, [a - b, b - c]),
+                        (pa * pb, [a * b, b * c]),
+                        (pa / pb, [a / b, b / c]),
+                        (-pa, [-a, -b]),
+                        (F64x2::mul_add::<false>(pa, pb, pc), [a * b + c, b * c + a]),
+                    ];
+                    for (got, want) in checks {
+                        let got = lanes(got);
+                        assert!(
+                            same(got[0], want[0]) && same(got[1], want[1]),
+                            "{a} {b} {c}"
+                        );
+                    }
+                    if !(a == 0.0 && b == 0.0) {
+                        // (max of +0 and −0 is either sign, for f64::max too)
+                        let got = lanes(pa.max(pb));
+                        assert!(same(got[0], a.max(b)), "max({a}, {b}) = {}", got[0]);
+                    }
+                    if !(b == 0.0 && c == 0.0) {
+                        let got = lanes(pa.max(pb));
+                        assert!(same(got[1], b.max(c)), "max({b}, {c}) = {}", got[1]);
+                    }
+                }
+            }
+        }
     }
 }

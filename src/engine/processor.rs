@@ -528,7 +528,10 @@ impl Processor {
             let z = self.z;
             let (p, c, h) = (&self.plant, &self.controls, self.step_s);
             let (next, q_dot) = rk4_step::<FUSED>(p, c, &z, u0, uh, u1, h);
-            self.step_end::<FUSED>(&z, &next, q_dot, &mut emitted);
+            let start = StepStart::of(&z);
+            if self.step_end::<FUSED>(start, is_sane(&next), q_dot, &mut emitted) {
+                self.z = next;
+            }
         }
         self.tick_end(emitted)
     }
@@ -604,40 +607,40 @@ impl Processor {
         frame
     }
 
-    /// Everything of one internal step after RK4 took the state from `z` to `next` (with
-    /// `q_dot` at the step's start): the Doppler line, the decimator, the emission, and the
-    /// guard that resets a divergent state.
+    /// Everything of one internal step after RK4 took the state from `start` to a new state
+    /// (`sane` if it passed [`is_sane`]), with `q_dot` at the step's start: the Doppler line,
+    /// the decimator, the emission, and the guard. Returns whether the new state is to be
+    /// kept; if not, the state and the filters have been reset to rest and the divergence
+    /// counted.
     #[inline(always)]
     fn step_end<const FUSED: bool>(
         &mut self,
-        z: &State,
-        next: &State,
+        start: StepStart,
+        sane: bool,
         q_dot: f64,
         emitted: &mut [f64; DECIMATED_CHANNELS],
-    ) {
+    ) -> bool {
         self.line.push(q_dot);
         let doppler = self.controls.strength[Effect::Doppler.index()];
-        let x_doppler = (doppler * z[idx::X]).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
+        let x_doppler = (doppler * start.x).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
         let delay = self.base_delay - x_doppler * self.samples_per_m;
         let pressure = self.pressure_gain * self.line.read(delay);
         let mut frame = [0.0; DECIMATED_CHANNELS];
-        frame[CH_I] = z[idx::I];
-        frame[CH_X] = z[idx::X];
-        frame[CH_V] = z[idx::V];
+        frame[CH_I] = start.i;
+        frame[CH_X] = start.x;
+        frame[CH_V] = start.v;
         frame[CH_P] = pressure;
         self.dec.push(frame);
         if self.phase == 0 {
             *emitted = self.dec.output_masked_with::<FUSED>(self.outputs);
-            self.emitted_state = [z[idx::X], z[idx::I], z[idx::TV]];
+            self.emitted_state = [start.x, start.i, start.t];
         }
         self.phase = if self.phase + 1 == self.factor {
             0
         } else {
             self.phase + 1
         };
-        if is_sane(next) {
-            self.z = *next;
-        } else {
+        if !sane {
             self.z = [0.0; N_STATE];
             self.clear_history();
             self.phase = if self.phase == 0 {
@@ -649,6 +652,7 @@ impl Processor {
             *emitted = [0.0; DECIMATED_CHANNELS];
             self.emitted_state = [0.0; 3];
         }
+        sane
     }
 
     /// Whether `self` and `other` step as one pair in [`process_pair`] now: the same speaker
@@ -735,6 +739,8 @@ fn process_pair_samples<const FUSED: bool>(
     out_a: &mut [Frame],
     out_b: &mut [Frame],
 ) {
+    // The pair's state lives packed for the whole block.
+    let mut z: [F64x2; N_STATE] = std::array::from_fn(|s| F64x2::new(a.z[s], b.z[s]));
     for n in 0..out_a.len() {
         a.tick_begin::<FUSED>(input_a[n] as f64);
         b.tick_begin::<FUSED>(input_b[n] as f64);
@@ -743,8 +749,6 @@ fn process_pair_samples<const FUSED: bool>(
         for k in 0..a.factor {
             let (ua0, uah, ua1) = a.step_voltages(k);
             let (ub0, ubh, ub1) = b.step_voltages(k);
-            let (za, zb) = (a.z, b.z);
-            let z: [F64x2; N_STATE] = std::array::from_fn(|s| F64x2::new(za[s], zb[s]));
             let (next, q_dot) = rk4_lanes::<F64x2, FUSED>(
                 &a.plant,
                 &a.controls,
@@ -754,26 +758,97 @@ fn process_pair_samples<const FUSED: bool>(
                 F64x2::new(ua1, ub1),
                 a.step_s,
             );
-            let next_a: State = std::array::from_fn(|s| next[s].0[0]);
-            let next_b: State = std::array::from_fn(|s| next[s].0[1]);
-            a.step_end::<FUSED>(&za, &next_a, q_dot.0[0], &mut emitted_a);
-            b.step_end::<FUSED>(&zb, &next_b, q_dot.0[1], &mut emitted_b);
+            let sane = sane_lanes(&next);
+            let keep_a = a.step_end::<FUSED>(
+                StepStart::lane(&z, 0),
+                sane[0],
+                q_dot.lane(0),
+                &mut emitted_a,
+            );
+            let keep_b = b.step_end::<FUSED>(
+                StepStart::lane(&z, 1),
+                sane[1],
+                q_dot.lane(1),
+                &mut emitted_b,
+            );
+            z = next;
+            for (lane, keep) in [keep_a, keep_b].into_iter().enumerate() {
+                if !keep {
+                    z.iter_mut().for_each(|v| {
+                        let mut both = v.to_array();
+                        both[lane] = 0.0;
+                        *v = F64x2::new(both[0], both[1]);
+                    });
+                }
+            }
         }
         out_a[n] = a.tick_end(emitted_a);
         out_b[n] = b.tick_end(emitted_b);
     }
+    a.z = std::array::from_fn(|s| z[s].lane(0));
+    b.z = std::array::from_fn(|s| z[s].lane(1));
 }
 
+/// What the per-step bookkeeping reads of the state at a step's start.
+#[derive(Clone, Copy)]
+struct StepStart {
+    /// Displacement (m).
+    x: f64,
+    /// Current (A).
+    i: f64,
+    /// Velocity (m/s).
+    v: f64,
+    /// Coil temperature rise (K).
+    t: f64,
+}
+
+impl StepStart {
+    #[inline(always)]
+    fn of(z: &State) -> StepStart {
+        StepStart {
+            x: z[idx::X],
+            i: z[idx::I],
+            v: z[idx::V],
+            t: z[idx::TV],
+        }
+    }
+
+    #[inline(always)]
+    fn lane(z: &[F64x2; N_STATE], lane: usize) -> StepStart {
+        StepStart {
+            x: z[idx::X].lane(lane),
+            i: z[idx::I].lane(lane),
+            v: z[idx::V].lane(lane),
+            t: z[idx::TV].lane(lane),
+        }
+    }
+}
+
+/// Whether each lane of a pair's state is sane ([`is_sane`]).
+#[inline(always)]
+fn sane_lanes(z: &[F64x2; N_STATE]) -> [bool; 2] {
+    let mut sum = z[0];
+    for v in &z[1..] {
+        sum = sum + *v;
+    }
+    std::array::from_fn(|l| {
+        sum.lane(l).is_finite()
+            && z[idx::X].lane(l).abs() < ABSURD_X_M
+            && z[idx::I].lane(l).abs() < ABSURD_I_A
+            && z[idx::I2].lane(l).abs() < ABSURD_I_A
+            && z[idx::TV].lane(l).abs() < ABSURD_T_K
+    })
+}
+
+/// Whether a state may be kept: every variable finite (their sum is finite only then; an
+/// overflow of the sum to ±∞ is absurd as well) and x, i, i2, ΔT_v within the absurd limits.
 #[inline(always)]
 fn is_sane(z: &State) -> bool {
-    // Finite ⇔ the exponent bits are not all ones; OR-ing the test over the state is
-    // branch-free and vectorises.
-    const EXPONENT: u64 = 0x7ff0_0000_0000_0000;
-    let mut non_finite = false;
-    for v in z {
-        non_finite |= v.to_bits() & EXPONENT == EXPONENT;
+    let mut sum = z[0];
+    for v in &z[1..] {
+        sum += *v;
     }
-    !non_finite
+    sum.is_finite()
         && z[idx::X].abs() < ABSURD_X_M
         && z[idx::I].abs() < ABSURD_I_A
         && z[idx::I2].abs() < ABSURD_I_A
