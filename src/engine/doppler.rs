@@ -57,10 +57,10 @@ impl DelayLine {
         let at = |n: usize| self.buf[(self.newest + self.buf.len() - n) & self.mask];
         // Samples at delays k−1, k, k+1, k+2 ↔ positions −1, 0, 1, 2; evaluate at f.
         let (ym1, y0, y1, y2) = (at(k - 1), at(k), at(k + 1), at(k + 2));
-        let c_m1 = -f * (f - 1.0) * (f - 2.0) / 6.0;
-        let c_0 = (f + 1.0) * (f - 1.0) * (f - 2.0) / 2.0;
-        let c_1 = -(f + 1.0) * f * (f - 2.0) / 2.0;
-        let c_2 = (f + 1.0) * f * (f - 1.0) / 6.0;
+        let c_m1 = -f * (f - 1.0) * (f - 2.0) * (1.0 / 6.0);
+        let c_0 = (f + 1.0) * (f - 1.0) * (f - 2.0) * 0.5;
+        let c_1 = -(f + 1.0) * f * (f - 2.0) * 0.5;
+        let c_2 = (f + 1.0) * f * (f - 1.0) * (1.0 / 6.0);
         c_m1 * ym1 + c_0 * y0 + c_1 * y1 + c_2 * y2
     }
 }

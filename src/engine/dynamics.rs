@@ -2,11 +2,12 @@
 //!
 //! No `&mut self`, no sample rate, no allocation: integrators call [`derivative`].
 //!
-//! State vector (SI): `x` (m), `v` (m/s), `i` (A), `i2` (A, current through L2), `p_b` (Pa,
-//! compliance pressure of the box behind the cone; of the front chamber for band-pass), `q_p`
-//! (m³/s, port volume velocity, outwards), `p_r` (Pa, rear chamber of a band-pass), `ΔT_v`,
-//! `ΔT_m` (K), and up to three creep deflections `x_c` (m). States a configuration does not
-//! use stay at zero.
+//! State vector (SI): `x` (m), `v` (m/s), `i` (A), `i2` (A, current through L2), `ΔT_v`,
+//! `ΔT_m` (K), `p_b` (Pa, compliance pressure of the box behind the cone; of the front chamber
+//! for band-pass), `q_p` (m³/s, port volume velocity, outwards), `p_r` (Pa, rear chamber of a
+//! band-pass), and up to three creep deflections `x_c` (m). States a configuration does not
+//! use stay at zero; they come last, so a configuration uses the first
+//! [`Plant::active_states`] of them (the integrator skips the rest).
 //!
 //! Equations (model.md, "State and equations"; paper eqs. 1–4, Figs. 1–2):
 //! ```text
@@ -40,16 +41,16 @@ pub mod idx {
     pub const I: usize = 2;
     /// Current through L2 (A).
     pub const I2: usize = 3;
-    /// Box (band-pass: front chamber) compliance pressure (Pa).
-    pub const PB: usize = 4;
-    /// Port volume velocity (m³/s).
-    pub const QP: usize = 5;
-    /// Rear chamber pressure of a band-pass (Pa).
-    pub const PR: usize = 6;
     /// Voice-coil temperature rise ΔT_v (K).
-    pub const TV: usize = 7;
+    pub const TV: usize = 4;
     /// Magnet temperature rise ΔT_m (K).
-    pub const TM: usize = 8;
+    pub const TM: usize = 5;
+    /// Box (band-pass: front chamber) compliance pressure (Pa).
+    pub const PB: usize = 6;
+    /// Port volume velocity (m³/s).
+    pub const QP: usize = 7;
+    /// Rear chamber pressure of a band-pass (Pa).
+    pub const PR: usize = 8;
     /// First creep deflection (m); the others follow.
     pub const C0: usize = 9;
 }
@@ -169,6 +170,10 @@ pub struct Plant {
     pub lut: Lut<CURVE_COLUMNS>,
     /// Le(i) current law, if the speaker has one.
     pub le_i: Option<CurrentLaw>,
+    /// How many leading state variables this configuration uses (the others stay 0): 6
+    /// (x, v, i, i2, ΔT_v, ΔT_m) in a baffle, 7 sealed, 8 vented, 9 band-pass, 9 + n with n
+    /// creep elements.
+    pub active_states: usize,
 }
 
 impl Plant {
@@ -227,6 +232,16 @@ impl Plant {
             bl_lut: Lut::new([&s.bl]),
             lut: Lut::new([&s.kms, &s.le, &s.l2, &s.r2, &s.bf, &s.bl]),
             le_i: (!s.le_i.is_constant() || s.le_i.rest() != 1.0).then(|| CurrentLaw::new(&s.le_i)),
+            active_states: if creep_count > 0 {
+                idx::C0 + creep_count
+            } else {
+                match acoustic {
+                    Acoustic::Baffle => idx::TM + 1,
+                    Acoustic::Sealed(..) => idx::PB + 1,
+                    Acoustic::Vented(..) => idx::QP + 1,
+                    Acoustic::Bandpass(..) => idx::PR + 1,
+                }
+            },
         }
     }
 }

@@ -7,10 +7,15 @@
 use super::dynamics::{derivative_lanes, Controls, Plant, State, N_STATE};
 use super::lanes::Lane;
 
+/// `z + h·k` over the first `N` state variables (the others are copied).
 #[inline(always)]
-fn axpy<L: Lane, const FUSED: bool>(z: &[L; N_STATE], h: f64, k: &[L; N_STATE]) -> [L; N_STATE] {
+fn axpy<L: Lane, const FUSED: bool, const N: usize>(
+    z: &[L; N_STATE],
+    h: f64,
+    k: &[L; N_STATE],
+) -> [L; N_STATE] {
     let mut out = *z;
-    for n in 0..N_STATE {
+    for n in 0..N {
         out[n] = L::mul_add::<FUSED>(L::splat(h), k[n], z[n]);
     }
     out
@@ -44,14 +49,38 @@ pub fn rk4_lanes<L: Lane, const FUSED: bool>(
     u_end: L,
     h_s: f64,
 ) -> ([L; N_STATE], L) {
+    // Only the state variables the configuration uses are updated: the others are 0 with a
+    // derivative of exactly 0, which RK4 would leave at exactly 0.
+    let (p, c) = (plant, controls);
+    match plant.active_states {
+        0..=6 => rk4_first::<L, FUSED, 6>(p, c, z, u_start, u_mid, u_end, h_s),
+        7 | 8 => rk4_first::<L, FUSED, 8>(p, c, z, u_start, u_mid, u_end, h_s),
+        _ => rk4_first::<L, FUSED, N_STATE>(p, c, z, u_start, u_mid, u_end, h_s),
+    }
+}
+
+/// [`rk4_lanes`] updating the first `N` state variables.
+#[inline(always)]
+fn rk4_first<L: Lane, const FUSED: bool, const N: usize>(
+    plant: &Plant,
+    controls: &Controls,
+    z: &[L; N_STATE],
+    u_start: L,
+    u_mid: L,
+    u_end: L,
+    h_s: f64,
+) -> ([L; N_STATE], L) {
     let (p, c) = (plant, controls);
     let (k1, q_dot) = derivative_lanes::<L, FUSED>(p, c, z, u_start);
-    let (k2, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, 0.5 * h_s, &k1), u_mid);
-    let (k3, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, 0.5 * h_s, &k2), u_mid);
-    let (k4, _) = derivative_lanes::<L, FUSED>(p, c, &axpy::<L, FUSED>(z, h_s, &k3), u_end);
+    let z2 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k1);
+    let (k2, _) = derivative_lanes::<L, FUSED>(p, c, &z2, u_mid);
+    let z3 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k2);
+    let (k3, _) = derivative_lanes::<L, FUSED>(p, c, &z3, u_mid);
+    let z4 = axpy::<L, FUSED, N>(z, h_s, &k3);
+    let (k4, _) = derivative_lanes::<L, FUSED>(p, c, &z4, u_end);
     let mut out = *z;
     let w = L::splat(h_s / 6.0);
-    for n in 0..N_STATE {
+    for n in 0..N {
         let sum = L::mul_add::<FUSED>(L::splat(2.0), k2[n] + k3[n], k1[n] + k4[n]);
         out[n] = L::mul_add::<FUSED>(w, sum, z[n]);
     }

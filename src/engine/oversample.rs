@@ -268,9 +268,10 @@ impl Decimator {
             self.pos - 1
         };
         let (pos, len) = (self.pos, self.len);
-        for (history, v) in self.history.chunks_exact_mut(2 * len).zip(frame) {
-            history[pos] = v;
-            history[pos + len] = v;
+        for (c, v) in frame.into_iter().enumerate() {
+            let at = 2 * len * c + pos;
+            self.history[at] = v;
+            self.history[at + len] = v;
         }
     }
 
@@ -295,13 +296,10 @@ impl Decimator {
     ) -> Channels {
         let mut out = [0.0; DECIMATED_CHANNELS];
         let (pos, len) = (self.pos, self.len);
-        for ((o, m), history) in out
-            .iter_mut()
-            .zip(mask)
-            .zip(self.history.chunks_exact(2 * len))
-        {
+        for (c, (o, m)) in out.iter_mut().zip(mask).enumerate() {
             if m {
-                let window = &history[pos..pos + len];
+                let at = 2 * len * c + pos;
+                let window = &self.history[at..at + len];
                 *o = if self.bypass {
                     window[self.centre]
                 } else {
