@@ -307,10 +307,70 @@ impl Controls {
     }
 }
 
-/// Blends a curve value with its rest value: `P(0) + s·(P(x) − P(0))`, slope `s·P'(x)`.
+/// The constants the state equations multiply by, as lanes, cooked from a plant and its
+/// controls ([`LaneConsts::cook`]) whenever a control moves. For one channel they are the plain
+/// values; for a pair each is one register-wide operand that the arithmetic reads from memory,
+/// instead of broadcasting a scalar anew at every stage.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneConsts<L> {
+    /// Bl at the rest position (T·m), its strength, and the total coil shift (m).
+    bl_rest: L,
+    s_bl: L,
+    coil_shift_m: L,
+    /// (strength, rest value) of Kms, Le, L2, R2.
+    kms: (L, L),
+    le: (L, L),
+    l2: (L, L),
+    r2: (L, L),
+    /// Strength of the flux modulation, of the reluctance force.
+    s_bf: L,
+    s_reluctance: L,
+    /// Re (Ω) and strength × α (1/K) of the heating.
+    re_ohm: L,
+    heating_per_k: L,
+    /// −Rms (N·s/m), 1/Mms (1/kg), Sd (m²).
+    neg_rms: L,
+    inv_mms: L,
+    sd_m2: L,
+    /// 1/R_TV, 1/C_TV, 1/R_TM, 1/C_TM.
+    thermal: [L; 4],
+    one: L,
+    half: L,
+}
+
+impl<L: Lane> LaneConsts<L> {
+    /// Cooks the constants of `plant` under the controls `c`.
+    #[inline(always)]
+    pub fn cook(plant: &Plant, c: &Controls) -> LaneConsts<L> {
+        let k = L::splat;
+        let [g_tv, inv_ctv, g_tm, inv_ctm, alpha] = plant.thermal;
+        LaneConsts {
+            bl_rest: k(c.bl_rest),
+            s_bl: k(c.s(Effect::Bl)),
+            coil_shift_m: k(c.coil_shift_m),
+            kms: (k(c.s(Effect::Kms)), k(c.kms_rest)),
+            le: (k(c.s(Effect::Le)), k(c.le_rest)),
+            l2: (k(c.s(Effect::L2)), k(c.l2_rest)),
+            r2: (k(c.s(Effect::R2)), k(c.r2_rest)),
+            s_bf: k(c.s(Effect::FluxModulation)),
+            s_reluctance: k(c.s(Effect::Reluctance)),
+            re_ohm: k(plant.re_ohm),
+            heating_per_k: k(c.s(Effect::Heating) * alpha),
+            neg_rms: k(-plant.rms),
+            inv_mms: k(plant.inv_mms),
+            sd_m2: k(plant.sd_m2),
+            thermal: [k(g_tv), k(inv_ctv), k(g_tm), k(inv_ctm)],
+            one: k(1.0),
+            half: k(0.5),
+        }
+    }
+}
+
+/// Blends a curve value with its rest value: `P(0) + s·(P(x) − P(0))`, slope `s·P'(x)`, with
+/// `(s, P(0)) = strength_rest`.
 #[inline(always)]
-fn blend<L: Lane, const FUSED: bool>(value: L, slope: L, rest: f64, s: f64) -> (L, L) {
-    let (s, rest) = (L::splat(s), L::splat(rest));
+fn blend<L: Lane, const FUSED: bool>(value: L, slope: L, strength_rest: (L, L)) -> (L, L) {
+    let (s, rest) = strength_rest;
     (L::mul_add::<FUSED>(s, value - rest, rest), s * slope)
 }
 
@@ -321,7 +381,7 @@ fn blend<L: Lane, const FUSED: bool>(value: L, slope: L, rest: f64, s: f64) -> (
 /// guard catches.
 #[inline(always)]
 pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64) {
-    derivative_lanes::<f64, false>(plant, c, z, u)
+    derivative_with::<false>(plant, c, z, u)
 }
 
 /// [`derivative`] with the multiply-adds fused or not ([`mul_add`]).
@@ -332,15 +392,17 @@ pub fn derivative_with<const FUSED: bool>(
     z: &State,
     u: f64,
 ) -> (State, f64) {
-    derivative_lanes::<f64, FUSED>(plant, c, z, u)
+    derivative_lanes::<f64, FUSED>(plant, c, &LaneConsts::cook(plant, c), z, u)
 }
 
 /// [`derivative_with`] for every lane of `L` at once (one speaker model and one set of
-/// controls, one state per lane): each lane's result is the one-lane result bit for bit.
+/// controls, one state per lane), with the constants `kc` cooked from them: each lane's result
+/// is the one-lane result bit for bit.
 #[inline(always)]
 pub fn derivative_lanes<L: Lane, const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
+    kc: &LaneConsts<L>,
     z: &[L; N_STATE],
     u: L,
 ) -> ([L; N_STATE], L) {
@@ -358,28 +420,28 @@ pub fn derivative_lanes<L: Lane, const FUSED: bool>(
     };
     let s_bl = c.s(Effect::Bl);
     let bl = if s_bl == 0.0 {
-        k(c.bl_rest)
+        kc.bl_rest
     } else {
         let b = if c.bl_in_table {
             cv[col::BL]
         } else {
-            L::curves::<1, FUSED>(&plant.bl_lut, x + k(c.coil_shift_m)).0[0]
+            L::curves::<1, FUSED>(&plant.bl_lut, x + kc.coil_shift_m).0[0]
         };
-        fma(k(s_bl), b - k(c.bl_rest), k(c.bl_rest))
+        fma(kc.s_bl, b - kc.bl_rest, kc.bl_rest)
     };
-    let (kms, _) = blend::<L, FUSED>(cv[col::KMS], cd[col::KMS], c.kms_rest, c.s(Effect::Kms));
-    let (le, dle) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], c.le_rest, c.s(Effect::Le));
-    let bf = k(c.s(Effect::FluxModulation)) * cv[col::BF];
-    let re = k(plant.re_ohm) * fma(k(c.s(Effect::Heating) * plant.thermal[4]), z[TV], k(1.0));
+    let (kms, _) = blend::<L, FUSED>(cv[col::KMS], cd[col::KMS], kc.kms);
+    let (le, dle) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], kc.le);
+    let bf = kc.s_bf * cv[col::BF];
+    let re = kc.re_ohm * fma(kc.heating_per_k, z[TV], kc.one);
 
     // Electrical branch (series Re, Le(x); L2(x) ∥ R2(x)).
     let (r2, i_r2, fm2) = if plant.has_l2r2 {
-        let (l2, dl2) = blend::<L, FUSED>(cv[col::L2], cd[col::L2], c.l2_rest, c.s(Effect::L2));
-        let (r2, _) = blend::<L, FUSED>(cv[col::R2], cd[col::R2], c.r2_rest, c.s(Effect::R2));
+        let (l2, dl2) = blend::<L, FUSED>(cv[col::L2], cd[col::L2], kc.l2);
+        let (r2, _) = blend::<L, FUSED>(cv[col::R2], cd[col::R2], kc.r2);
         let i_r2 = i - i2;
         dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) / l2;
         // Reluctance uses the curve's own slope (see below), not the blended one.
-        (r2, i_r2, k(0.5) * i2 * i2 * cd[col::L2])
+        (r2, i_r2, kc.half * i2 * i2 * cd[col::L2])
     } else {
         (k(0.0), k(0.0), k(0.0))
     };
@@ -389,11 +451,11 @@ pub fn derivative_lanes<L: Lane, const FUSED: bool>(
         Some(law) if c.s(Effect::LeCurrent) > 0.0 => {
             let s_li = k(c.s(Effect::LeCurrent));
             let (gv, dg, big) = L::current_law(law, i);
-            let g = k(1.0) + s_li * (gv - k(1.0));
-            let half_i2 = k(0.5) * i * i;
+            let g = kc.one + s_li * (gv - kc.one);
+            let half_i2 = kc.half * i * i;
             (g, g + s_li * dg * i, half_i2 + s_li * (big - half_i2))
         }
-        _ => (k(1.0), k(1.0), k(0.5) * i * i),
+        _ => (kc.one, kc.one, kc.half * i * i),
     };
     // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
     let drive = fma(-re, i, u);
@@ -419,7 +481,7 @@ pub fn derivative_lanes<L: Lane, const FUSED: bool>(
 
     // Acoustic load: pressure pushing the cone outwards, and the radiated dq/dt.
     let s_box = c.s(Effect::BoxCompression);
-    let sd = k(plant.sd_m2);
+    let sd = kc.sd_m2;
     let (p_cone, port_accel) = match plant.acoustic {
         Acoustic::Baffle => (k(0.0), k(0.0)),
         Acoustic::Sealed(ch) => {
@@ -451,18 +513,18 @@ pub fn derivative_lanes<L: Lane, const FUSED: bool>(
     // themselves, so that "reluctance alone" (the paper's separated nonlinearity, every other
     // parameter at rest) is the force of the real curves; with Le(x), L2(x) and the
     // reluctance force all on, the model is conservative (tests/engine_numerics.rs).
-    let f_reluctance = k(c.s(Effect::Reluctance)) * fma(co_energy, cd[col::LE], fm2);
+    let f_reluctance = kc.s_reluctance * fma(co_energy, cd[col::LE], fm2);
     let f_motor = fma(fma(bf, i, bl), i, f_reluctance);
-    let f_load = fma(k(-plant.rms), v, fma(sd, p_cone, -f_suspension));
+    let f_load = fma(kc.neg_rms, v, fma(sd, p_cone, -f_suspension));
     dz[X] = v;
-    dz[V] = (f_motor + f_load) * k(plant.inv_mms);
+    dz[V] = (f_motor + f_load) * kc.inv_mms;
 
     // Thermal circuit (paper Fig. 2).
-    let [g_tv, inv_ctv, g_tm, inv_ctm, _] = plant.thermal;
+    let [g_tv, inv_ctv, g_tm, inv_ctm] = kc.thermal;
     let power = fma(re * i, i, r2 * i_r2 * i_r2);
-    let flow_vm = (z[TV] - z[TM]) * k(g_tv);
-    dz[TV] = (power - flow_vm) * k(inv_ctv);
-    dz[TM] = fma(-z[TM], k(g_tm), flow_vm) * k(inv_ctm);
+    let flow_vm = (z[TV] - z[TM]) * g_tv;
+    dz[TV] = (power - flow_vm) * inv_ctv;
+    dz[TM] = fma(-z[TM], g_tm, flow_vm) * inv_ctm;
 
     let q_dot = match plant.acoustic {
         Acoustic::Bandpass(..) => port_accel,

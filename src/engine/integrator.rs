@@ -4,7 +4,7 @@
 //!
 //! Real-time contract: [`rk4_step`] never allocates or panics.
 
-use super::dynamics::{derivative_lanes, Controls, Plant, State, N_STATE};
+use super::dynamics::{derivative_lanes, Controls, LaneConsts, Plant, State, N_STATE};
 use super::lanes::Lane;
 
 /// `z + h·k` over the first `N` state variables (the others are copied).
@@ -34,15 +34,19 @@ pub fn rk4_step<const FUSED: bool>(
     u_end: f64,
     h_s: f64,
 ) -> (State, f64) {
-    rk4_lanes::<f64, FUSED>(plant, controls, z, u_start, u_mid, u_end, h_s)
+    let kc = LaneConsts::cook(plant, controls);
+    rk4_lanes::<f64, FUSED>(plant, controls, &kc, z, u_start, u_mid, u_end, h_s)
 }
 
 /// [`rk4_step`] for every lane of `L` at once (one model and one set of controls, one state
-/// and one drive voltage per lane); each lane's result is the one-lane result bit for bit.
+/// and one drive voltage per lane), with the constants `kc` cooked from them
+/// ([`LaneConsts::cook`]); each lane's result is the one-lane result bit for bit.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub fn rk4_lanes<L: Lane, const FUSED: bool>(
     plant: &Plant,
     controls: &Controls,
+    kc: &LaneConsts<L>,
     z: &[L; N_STATE],
     u_start: L,
     u_mid: L,
@@ -53,17 +57,19 @@ pub fn rk4_lanes<L: Lane, const FUSED: bool>(
     // derivative of exactly 0, which RK4 would leave at exactly 0.
     let (p, c) = (plant, controls);
     match plant.active_states {
-        0..=6 => rk4_first::<L, FUSED, 6>(p, c, z, u_start, u_mid, u_end, h_s),
-        7 | 8 => rk4_first::<L, FUSED, 8>(p, c, z, u_start, u_mid, u_end, h_s),
-        _ => rk4_first::<L, FUSED, N_STATE>(p, c, z, u_start, u_mid, u_end, h_s),
+        0..=6 => rk4_first::<L, FUSED, 6>(p, c, kc, z, u_start, u_mid, u_end, h_s),
+        7 | 8 => rk4_first::<L, FUSED, 8>(p, c, kc, z, u_start, u_mid, u_end, h_s),
+        _ => rk4_first::<L, FUSED, N_STATE>(p, c, kc, z, u_start, u_mid, u_end, h_s),
     }
 }
 
 /// [`rk4_lanes`] updating the first `N` state variables.
+#[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn rk4_first<L: Lane, const FUSED: bool, const N: usize>(
     plant: &Plant,
     controls: &Controls,
+    kc: &LaneConsts<L>,
     z: &[L; N_STATE],
     u_start: L,
     u_mid: L,
@@ -71,13 +77,13 @@ fn rk4_first<L: Lane, const FUSED: bool, const N: usize>(
     h_s: f64,
 ) -> ([L; N_STATE], L) {
     let (p, c) = (plant, controls);
-    let (k1, q_dot) = derivative_lanes::<L, FUSED>(p, c, z, u_start);
+    let (k1, q_dot) = derivative_lanes::<L, FUSED>(p, c, kc, z, u_start);
     let z2 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k1);
-    let (k2, _) = derivative_lanes::<L, FUSED>(p, c, &z2, u_mid);
+    let (k2, _) = derivative_lanes::<L, FUSED>(p, c, kc, &z2, u_mid);
     let z3 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k2);
-    let (k3, _) = derivative_lanes::<L, FUSED>(p, c, &z3, u_mid);
+    let (k3, _) = derivative_lanes::<L, FUSED>(p, c, kc, &z3, u_mid);
     let z4 = axpy::<L, FUSED, N>(z, h_s, &k3);
-    let (k4, _) = derivative_lanes::<L, FUSED>(p, c, &z4, u_end);
+    let (k4, _) = derivative_lanes::<L, FUSED>(p, c, kc, &z4, u_end);
     let mut out = *z;
     let w = L::splat(h_s / 6.0);
     for n in 0..N {

@@ -12,8 +12,8 @@
 //! [`Processor::process`] never allocate, lock or panic.
 
 use super::doppler::DelayLine;
-use super::dynamics::{idx, Controls, Plant, State, N_STATE};
-use super::integrator::{rk4_lanes, rk4_step};
+use super::dynamics::{idx, Controls, LaneConsts, Plant, State, N_STATE};
+use super::integrator::rk4_lanes;
 use super::lanes::F64x2;
 use super::meters::{MeterState, Meters};
 use super::oversample::{
@@ -207,6 +207,8 @@ pub struct Processor {
     strength: [Smoother; EFFECT_COUNT],
     shift: Smoother,
     controls: Controls,
+    /// The state equations' constants under `controls`.
+    consts: LaneConsts<f64>,
     /// Host samples for which the strengths and the shift still move (a ramp is under way, or
     /// a target was set since the controls were last cooked); 0 = controls are still.
     moving_samples: u32,
@@ -339,6 +341,7 @@ impl Processor {
             drive: Smoother::new(1.0, ramp),
             strength: [Smoother::new(1.0, ramp); EFFECT_COUNT],
             shift: Smoother::new(0.0, ramp),
+            consts: LaneConsts::cook(&plant, &controls),
             controls,
             moving_samples: 0,
             ramp_samples: ramp,
@@ -479,6 +482,7 @@ impl Processor {
             s[k] = sm.value();
         }
         self.controls = Controls::cook(&self.plant, s, self.shift.value());
+        self.consts = LaneConsts::cook(&self.plant, &self.controls);
         let shift = self.shift.value();
         let bl = (self.bl_range_m.0 - shift, self.bl_range_m.1 - shift);
         self.range_m = intersect(bl, self.other_range_m);
@@ -526,8 +530,8 @@ impl Processor {
         for k in 0..self.factor {
             let (u0, uh, u1) = self.step_voltages(k);
             let z = self.z;
-            let (p, c, h) = (&self.plant, &self.controls, self.step_s);
-            let (next, q_dot) = rk4_step::<FUSED>(p, c, &z, u0, uh, u1, h);
+            let (p, c, kc, h) = (&self.plant, &self.controls, &self.consts, self.step_s);
+            let (next, q_dot) = rk4_lanes::<f64, FUSED>(p, c, kc, &z, u0, uh, u1, h);
             let start = StepStart::of(&z);
             if self.step_end::<FUSED>(start, is_sane(&next), q_dot, &mut emitted) {
                 self.z = next;
@@ -739,11 +743,17 @@ fn process_pair_samples<const FUSED: bool>(
     out_a: &mut [Frame],
     out_b: &mut [Frame],
 ) {
-    // The pair's state lives packed for the whole block.
+    // The pair's state lives packed for the whole block, and its constants while the
+    // controls stand still.
     let mut z: [F64x2; N_STATE] = std::array::from_fn(|s| F64x2::new(a.z[s], b.z[s]));
+    let mut kc = LaneConsts::<F64x2>::cook(&a.plant, &a.controls);
     for n in 0..out_a.len() {
+        let moving = a.moving_samples > 0;
         a.tick_begin::<FUSED>(input_a[n] as f64);
         b.tick_begin::<FUSED>(input_b[n] as f64);
+        if moving {
+            kc = LaneConsts::cook(&a.plant, &a.controls);
+        }
         let mut emitted_a = [0.0; DECIMATED_CHANNELS];
         let mut emitted_b = [0.0; DECIMATED_CHANNELS];
         for k in 0..a.factor {
@@ -752,6 +762,7 @@ fn process_pair_samples<const FUSED: bool>(
             let (next, q_dot) = rk4_lanes::<F64x2, FUSED>(
                 &a.plant,
                 &a.controls,
+                &kc,
                 &z,
                 F64x2::new(ua0, ub0),
                 F64x2::new(uah, ubh),
