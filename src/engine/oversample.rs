@@ -131,6 +131,8 @@ fn up_kernel_any<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64]
 fn up_dispatch<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     match ratio {
         2 => up_kernel::<2, FUSED>(coeffs, window, out),
+        #[cfg(target_arch = "x86_64")]
+        4 if FUSED => avx2::up_kernel_4(coeffs, window, out),
         4 => up_kernel::<4, FUSED>(coeffs, window, out),
         8 => up_kernel::<8, FUSED>(coeffs, window, out),
         16 => up_kernel::<16, FUSED>(coeffs, window, out),
@@ -213,6 +215,84 @@ fn dot<const FUSED: bool>(taps: &[f64], window: &[f64]) -> f64 {
         }
     }
     acc[0]
+}
+
+#[inline(always)]
+fn dot_dispatch<const FUSED: bool>(taps: &[f64], window: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if FUSED {
+        return avx2::dot(taps, window);
+    }
+    dot::<FUSED>(taps, window)
+}
+
+/// The two hottest kernels written out in AVX2 + FMA for the fused build (LLVM packs the
+/// generic ones two lanes wide and keeps their loop counters): the same operations in the
+/// same order as [`up_kernel`]`::<4, true>` and [`dot`]`::<true>`, so bit for bit their
+/// results (tested below).
+///
+/// Real-time contract: never allocate; the slice lengths are checked once up front.
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{DOT_LANES, UP_WINDOW};
+    use std::arch::x86_64::*;
+
+    /// [`super::up_kernel`]`::<4, true>`.
+    #[inline(always)]
+    pub fn up_kernel_4(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+        let (c, w, out) = (
+            &coeffs[..4 * UP_WINDOW],
+            &window[..UP_WINDOW],
+            &mut out[..4],
+        );
+        // SAFETY: reached only in code compiled for AVX2 + FMA (`FUSED`), which runs only on
+        // CPUs that have them; every load reads inside the slices above (4·UP_WINDOW
+        // coefficients, UP_WINDOW samples) and the store writes out[..4].
+        unsafe {
+            let (cp, wp) = (c.as_ptr(), w.as_ptr());
+            let mut even = _mm256_setzero_pd();
+            let mut odd = _mm256_setzero_pd();
+            for k in 0..UP_WINDOW / 2 {
+                let x0 = _mm256_set1_pd(*wp.add(2 * k));
+                let x1 = _mm256_set1_pd(*wp.add(2 * k + 1));
+                even = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(8 * k)), x0, even);
+                odd = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(8 * k + 4)), x1, odd);
+            }
+            if UP_WINDOW % 2 == 1 {
+                let x = _mm256_set1_pd(*wp.add(UP_WINDOW - 1));
+                even = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(4 * (UP_WINDOW - 1))), x, even);
+            }
+            _mm256_storeu_pd(out.as_mut_ptr(), _mm256_add_pd(even, odd));
+        }
+    }
+
+    /// [`super::dot`]`::<true>`: sums `l = 4q + j` live in lane `j` of register `q`.
+    #[inline(always)]
+    pub fn dot(taps: &[f64], window: &[f64]) -> f64 {
+        const _: () = assert!(super::DOT_LANES == 16);
+        let n = taps.len().min(window.len()) / DOT_LANES * DOT_LANES;
+        let (t, w) = (&taps[..n], &window[..n]);
+        // SAFETY: as in `up_kernel_4`; the loads read t[k..k + 16] and w[k..k + 16] with
+        // k + 16 ≤ n.
+        unsafe {
+            let (tp, wp) = (t.as_ptr(), w.as_ptr());
+            let mut acc = [_mm256_setzero_pd(); 4];
+            let mut k = 0;
+            while k < n {
+                for (q, a) in acc.iter_mut().enumerate() {
+                    let h = _mm256_loadu_pd(tp.add(k + 4 * q));
+                    let x = _mm256_loadu_pd(wp.add(k + 4 * q));
+                    *a = _mm256_fmadd_pd(h, x, *a);
+                }
+                k += DOT_LANES;
+            }
+            // The tree of `dot`: l += l + 8, then l += l + 4, then l += l + 2, then l += l + 1.
+            let s8 = [_mm256_add_pd(acc[0], acc[2]), _mm256_add_pd(acc[1], acc[3])];
+            let s4 = _mm256_add_pd(s8[0], s8[1]);
+            let s2 = _mm_add_pd(_mm256_castpd256_pd128(s4), _mm256_extractf128_pd(s4, 1));
+            _mm_cvtsd_f64(_mm_add_sd(s2, _mm_unpackhi_pd(s2, s2)))
+        }
+    }
 }
 
 /// Internal rate → host rate for [`DECIMATED_CHANNELS`] channels. Each channel keeps its
@@ -303,7 +383,7 @@ impl Decimator {
                 *o = if self.bypass {
                     window[self.centre]
                 } else {
-                    dot::<FUSED>(&self.taps, window)
+                    dot_dispatch::<FUSED>(&self.taps, window)
                 };
             }
         }
@@ -403,5 +483,41 @@ mod tests {
                 "ratio {ratio}: worst interpolation error {worst}"
             );
         }
+    }
+
+    /// The AVX2 kernels are the generic fused ones written out: equal bit for bit (a wrong
+    /// reduction order or an off-by-one coefficient offset would differ).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_kernels_equal_the_generic_fused_ones_bit_for_bit() {
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return; // nothing to compare on this CPU
+        }
+        #[target_feature(enable = "avx2,fma")]
+        fn compare() {
+            let noise = |n: usize, seed: usize| -> Vec<f64> {
+                (0..n)
+                    .map(|k| (((k * 7919 + seed * 104_729) % 1000) as f64 - 499.5) * 1.37e-3)
+                    .collect()
+            };
+            let up = Upsampler::new(4);
+            let window = noise(UP_WINDOW, 1);
+            let (mut a, mut b) = ([0.0; 4], [0.0; 4]);
+            up_kernel::<4, true>(&up.coeffs, &window, &mut a);
+            avx2::up_kernel_4(&up.coeffs, &window, &mut b);
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            for factor in [2, 4] {
+                let dec = Decimator::new(factor);
+                let window = noise(dec.len, factor);
+                let (a, b) = (
+                    dot::<true>(&dec.taps, &window),
+                    avx2::dot(&dec.taps, &window),
+                );
+                assert_eq!(a.to_bits(), b.to_bits(), "factor {factor}");
+                assert!(a != 0.0);
+            }
+        }
+        // SAFETY: AVX2 and FMA were detected above.
+        unsafe { compare() };
     }
 }
