@@ -364,19 +364,16 @@ fn meters_agree_with_the_rendered_signals() {
     assert_eq!(meters.divergence_count(), 0);
 }
 
+/// The outputs of lanes a and b.
+type Stereo = (Vec<Frame>, Vec<Frame>);
+/// As a pair, one by one, the pair's allocation count, whether they paired at the start.
+type PairRun = (Stereo, Stereo, usize, bool);
+
 /// Runs `a`, `b` as a pair and `a1`, `b1` (built alike) one by one over the same blocks, with
 /// the same automation, and returns both results and the pair's allocation count. In block
 /// 9 the strengths start to move; from block 30 to 70 lane `a` is driven at 50 kV (it
 /// diverges and is reset, `b` must not notice).
-fn pair_and_single(
-    spk: &Speaker,
-    strengths_b: Strengths,
-) -> (
-    (Vec<Frame>, Vec<Frame>),
-    (Vec<Frame>, Vec<Frame>),
-    usize,
-    bool,
-) {
+fn pair_and_single(spk: &Speaker, strengths_b: Strengths) -> PairRun {
     let cfg = ProcessorConfig::new(FS);
     let make = |strengths: Strengths, volts: f64| {
         let mut p = Processor::new(spk, &cfg).unwrap();
