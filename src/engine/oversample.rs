@@ -376,15 +376,19 @@ impl Decimator {
     ) -> Channels {
         let mut out = [0.0; DECIMATED_CHANNELS];
         let (pos, len) = (self.pos, self.len);
+        if self.bypass {
+            let at = pos + self.centre;
+            for (c, (o, m)) in out.iter_mut().zip(mask).enumerate() {
+                if m {
+                    *o = self.history[2 * len * c + at];
+                }
+            }
+            return out;
+        }
         for (c, (o, m)) in out.iter_mut().zip(mask).enumerate() {
             if m {
                 let at = 2 * len * c + pos;
-                let window = &self.history[at..at + len];
-                *o = if self.bypass {
-                    window[self.centre]
-                } else {
-                    dot_dispatch::<FUSED>(&self.taps, window)
-                };
+                *o = dot_dispatch::<FUSED>(&self.taps, &self.history[at..at + len]);
             }
         }
         out
