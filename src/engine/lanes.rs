@@ -90,37 +90,19 @@ impl PartialEq for F64x2 {
     }
 }
 
-impl Add for F64x2 {
-    type Output = F64x2;
-    #[inline(always)]
-    fn add(self, other: F64x2) -> F64x2 {
-        F64x2(imp::add(self.0, other.0))
-    }
+/// `impl $trait for F64x2` by the lane-wise `imp::$method`.
+macro_rules! lane_op {
+    ($($trait:ident $method:ident),*) => {$(
+        impl $trait for F64x2 {
+            type Output = F64x2;
+            #[inline(always)]
+            fn $method(self, other: F64x2) -> F64x2 {
+                F64x2(imp::$method(self.0, other.0))
+            }
+        }
+    )*};
 }
-
-impl Sub for F64x2 {
-    type Output = F64x2;
-    #[inline(always)]
-    fn sub(self, other: F64x2) -> F64x2 {
-        F64x2(imp::sub(self.0, other.0))
-    }
-}
-
-impl Mul for F64x2 {
-    type Output = F64x2;
-    #[inline(always)]
-    fn mul(self, other: F64x2) -> F64x2 {
-        F64x2(imp::mul(self.0, other.0))
-    }
-}
-
-impl Div for F64x2 {
-    type Output = F64x2;
-    #[inline(always)]
-    fn div(self, other: F64x2) -> F64x2 {
-        F64x2(imp::div(self.0, other.0))
-    }
-}
+lane_op!(Add add, Sub sub, Mul mul, Div div);
 
 impl Neg for F64x2 {
     type Output = F64x2;
