@@ -36,7 +36,7 @@ fn integrate(
     let mut z = [0.0; N_STATE];
     for k in 0..steps {
         let t = k as f64 * h;
-        z = rk4_step::<false>(plant, c, &z, u(t), u(t + 0.5 * h), u(t + h), h).0;
+        z = rk4_step(plant, c, &z, u(t), u(t + 0.5 * h), u(t + h), h).0;
     }
     z
 }
@@ -126,7 +126,7 @@ fn energy_balance(spk: &Speaker) -> (f64, f64) {
     let (mut p_prev, mut l_prev) = powers(&z, 0.0);
     for k in 0..steps {
         let t = k as f64 * h;
-        z = rk4_step::<false>(&plant, &c, &z, u(t), u(t + 0.5 * h), u(t + h), h).0;
+        z = rk4_step(&plant, &c, &z, u(t), u(t + 0.5 * h), u(t + h), h).0;
         let (p, l) = powers(&z, t + h);
         e_in += 0.5 * h * (p + p_prev);
         e_loss += 0.5 * h * (l + l_prev);

@@ -312,7 +312,7 @@ impl Controls {
 /// values; for a pair each is one register-wide operand that the arithmetic reads from memory,
 /// instead of broadcasting a scalar anew at every stage.
 #[derive(Clone, Copy, Debug)]
-pub struct LaneConsts<L> {
+pub(crate) struct LaneConsts<L> {
     /// Bl at the rest position (T·m), its strength, and the total coil shift (m).
     bl_rest: L,
     s_bl: L,
@@ -341,7 +341,7 @@ pub struct LaneConsts<L> {
 impl<L: Lane> LaneConsts<L> {
     /// Cooks the constants of `plant` under the controls `c`.
     #[inline(always)]
-    pub fn cook(plant: &Plant, c: &Controls) -> LaneConsts<L> {
+    pub(crate) fn cook(plant: &Plant, c: &Controls) -> LaneConsts<L> {
         let k = L::splat;
         let [g_tv, inv_ctv, g_tm, inv_ctm, alpha] = plant.thermal;
         LaneConsts {
@@ -386,7 +386,7 @@ pub fn derivative(plant: &Plant, c: &Controls, z: &State, u: f64) -> (State, f64
 
 /// [`derivative`] with the multiply-adds fused or not ([`mul_add`]).
 #[inline(always)]
-pub fn derivative_with<const FUSED: bool>(
+pub(crate) fn derivative_with<const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
     z: &State,
@@ -399,7 +399,7 @@ pub fn derivative_with<const FUSED: bool>(
 /// controls, one state per lane), with the constants `kc` cooked from them: each lane's result
 /// is the one-lane result bit for bit.
 #[inline(always)]
-pub fn derivative_lanes<L: Lane, const FUSED: bool>(
+pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
     kc: &LaneConsts<L>,

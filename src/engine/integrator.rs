@@ -22,10 +22,11 @@ fn axpy<L: Lane, const FUSED: bool, const N: usize>(
 }
 
 /// One RK4 step of length `h_s` from state `z` at time t, with the voltage at t, t + h/2 and
-/// t + h. Returns the new state and dq/dt at time t (from the first stage). `FUSED` chooses
-/// fused multiply-adds ([`super::arith::mul_add`]): `false` except in code compiled for FMA.
+/// t + h. Returns the new state and dq/dt at time t (from the first stage). Portable
+/// arithmetic (no fused multiply-add): the processor's own fused build is private to the
+/// crate (see [`super::cpu`]).
 #[inline(always)]
-pub fn rk4_step<const FUSED: bool>(
+pub fn rk4_step(
     plant: &Plant,
     controls: &Controls,
     z: &State,
@@ -35,7 +36,7 @@ pub fn rk4_step<const FUSED: bool>(
     h_s: f64,
 ) -> (State, f64) {
     let kc = LaneConsts::cook(plant, controls);
-    rk4_lanes::<f64, FUSED>(plant, controls, &kc, z, u_start, u_mid, u_end, h_s)
+    rk4_lanes::<f64, false>(plant, controls, &kc, z, u_start, u_mid, u_end, h_s)
 }
 
 /// [`rk4_step`] for every lane of `L` at once (one model and one set of controls, one state
@@ -43,7 +44,7 @@ pub fn rk4_step<const FUSED: bool>(
 /// ([`LaneConsts::cook`]); each lane's result is the one-lane result bit for bit.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-pub fn rk4_lanes<L: Lane, const FUSED: bool>(
+pub(crate) fn rk4_lanes<L: Lane, const FUSED: bool>(
     plant: &Plant,
     controls: &Controls,
     kc: &LaneConsts<L>,

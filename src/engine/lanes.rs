@@ -214,8 +214,9 @@ mod imp {
     /// `a·b + c` with one rounding.
     #[inline(always)]
     pub fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
-        // SAFETY: only reached with `FUSED`, i.e. inside code compiled for FMA, which runs
-        // only on CPUs that have it (see `Processor::process`).
+        // SAFETY: only reached with `FUSED`, which is crate-private and set only inside
+        // functions compiled for AVX2 + FMA that the processor calls through the
+        // `cpu::Avx2Fma` it holds, i.e. on CPUs that have them.
         unsafe { _mm_fmadd_pd(a, b, c) }
     }
 }

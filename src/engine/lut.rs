@@ -113,7 +113,7 @@ impl<const C: usize> Lut<C> {
 
     /// [`Lut::eval`] with the multiply-adds fused or not ([`mul_add`]).
     #[inline(always)]
-    pub fn eval_with<const FUSED: bool>(&self, x_m: f64) -> ([f64; C], [f64; C]) {
+    pub(crate) fn eval_with<const FUSED: bool>(&self, x_m: f64) -> ([f64; C], [f64; C]) {
         let mut v = [0.0; C];
         let mut d = [0.0; C];
         // NaN takes the exact path, whose result is NaN (caught by the guard).

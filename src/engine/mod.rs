@@ -3,13 +3,15 @@
 //! [`Processor`] is the real-time engine; [`render_offline`] runs it offline with its latency
 //! removed. [`dynamics`] holds the state equations as a pure function, [`integrator`] the RK4
 //! step, [`stability`] the choice of the internal rate, [`oversample`] the anti-alias
-//! filters, [`doppler`] the variable delay of the radiated pressure.
+//! filters, [`doppler`] the variable delay of the radiated pressure, [`cpu`] the capability
+//! that lets the fused (AVX2 + FMA) build run.
 
-pub mod arith;
+pub(crate) mod arith;
+pub mod cpu;
 pub mod doppler;
 pub mod dynamics;
 pub mod integrator;
-pub mod lanes;
+pub(crate) mod lanes;
 pub mod lut;
 pub mod meters;
 pub mod oversample;

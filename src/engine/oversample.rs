@@ -169,7 +169,7 @@ impl Upsampler {
 
     /// [`Upsampler::push`] with the multiply-adds fused or not ([`mul_add`]).
     #[inline(always)]
-    pub fn push_with<const FUSED: bool>(&mut self, sample: f64, out: &mut [f64]) {
+    pub(crate) fn push_with<const FUSED: bool>(&mut self, sample: f64, out: &mut [f64]) {
         // Newest sample at history[pos] and history[pos + W]; window = history[pos..pos+W],
         // ordered newest first.
         self.pos = if self.pos == 0 {
@@ -245,8 +245,8 @@ mod avx2 {
             &window[..UP_WINDOW],
             &mut out[..4],
         );
-        // SAFETY: reached only in code compiled for AVX2 + FMA (`FUSED`), which runs only on
-        // CPUs that have them; every load reads inside the slices above (4·UP_WINDOW
+        // SAFETY: reached only with the crate-private `FUSED`, i.e. in code compiled for
+        // AVX2 + FMA that runs through a detected `cpu::Avx2Fma`; every load reads inside the slices above (4·UP_WINDOW
         // coefficients, UP_WINDOW samples) and the store writes out[..4].
         unsafe {
             let (cp, wp) = (c.as_ptr(), w.as_ptr());
@@ -370,7 +370,7 @@ impl Decimator {
 
     /// [`Decimator::output_masked`] with the multiply-adds fused or not ([`mul_add`]).
     #[inline(always)]
-    pub fn output_masked_with<const FUSED: bool>(
+    pub(crate) fn output_masked_with<const FUSED: bool>(
         &self,
         mask: [bool; DECIMATED_CHANNELS],
     ) -> Channels {

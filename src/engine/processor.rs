@@ -11,6 +11,7 @@
 //! Lifecycle: [`Processor::new`] allocates; [`Processor::reset`], the setters and
 //! [`Processor::process`] never allocate, lock or panic.
 
+use super::cpu::Avx2Fma;
 use super::doppler::DelayLine;
 use super::dynamics::{idx, Controls, LaneConsts, Plant, State, N_STATE};
 use super::integrator::rk4_lanes;
@@ -220,24 +221,13 @@ pub struct Processor {
     meter_state: MeterState,
     meters: Arc<Meters>,
     latency: usize,
-    /// The CPU runs the AVX2 + FMA variant of the per-sample loop (always false off x86-64).
+    /// `Some` when this CPU has AVX2 and FMA: the processor then runs the fused variant of the
+    /// per-sample loop (always `None` off x86-64).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
-    fused: bool,
+    fused: Option<Avx2Fma>,
     /// Fingerprint of the speaker the plant was cooked from: two processors with the same
     /// fingerprint, rate and controls can step as one pair ([`process_pair`]).
     model_key: u64,
-}
-
-/// Whether this CPU supports AVX2 and FMA (x86-64 only; detected once per processor).
-fn has_avx2_fma() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
 }
 
 /// A hash of everything the plant is cooked from (the speaker's full debug form, which
@@ -351,7 +341,7 @@ impl Processor {
             meter_state: MeterState::new(fs),
             meters: Arc::new(Meters::default()),
             latency,
-            fused: has_avx2_fma(),
+            fused: Avx2Fma::detect(),
             model_key: model_key(speaker),
             plant,
         };
@@ -492,9 +482,9 @@ impl Processor {
     /// counts). Never allocates, locks or panics; outputs are always finite.
     pub fn process(&mut self, input: &[f32], out: &mut [Frame]) {
         #[cfg(target_arch = "x86_64")]
-        if self.fused {
-            // SAFETY: AVX2 and FMA were detected on this CPU when the processor was built.
-            unsafe { self.process_avx2_fma(input, out) };
+        if let Some(cpu) = self.fused {
+            // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
+            unsafe { self.process_avx2_fma(cpu, input, out) };
             self.meter_state.publish(&self.meters);
             return;
         }
@@ -508,10 +498,10 @@ impl Processor {
     /// look-ups run several lanes per instruction.
     ///
     /// # Safety
-    /// The CPU must support AVX2 and FMA.
+    /// The CPU must support AVX2 and FMA, which the [`Avx2Fma`] value proves.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn process_avx2_fma(&mut self, input: &[f32], out: &mut [Frame]) {
+    unsafe fn process_avx2_fma(&mut self, _cpu: Avx2Fma, input: &[f32], out: &mut [Frame]) {
         self.process_samples::<true>(input, out);
     }
 
@@ -701,9 +691,9 @@ pub fn process_pair(
         &mut out_b[..n],
     );
     #[cfg(target_arch = "x86_64")]
-    if a.fused {
-        // SAFETY: AVX2 and FMA were detected on this CPU when the processors were built.
-        unsafe { process_pair_avx2_fma(a, b, input_a, input_b, out_a, out_b) };
+    if let Some(cpu) = a.fused {
+        // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
+        unsafe { process_pair_avx2_fma(cpu, a, b, input_a, input_b, out_a, out_b) };
     } else {
         process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
     }
@@ -716,10 +706,11 @@ pub fn process_pair(
 /// [`process_pair_samples`] compiled for AVX2 and FMA (see `Processor::process_avx2_fma`).
 ///
 /// # Safety
-/// The CPU must support AVX2 and FMA.
+/// The CPU must support AVX2 and FMA, which the [`Avx2Fma`] value proves.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn process_pair_avx2_fma(
+    _cpu: Avx2Fma,
     a: &mut Processor,
     b: &mut Processor,
     input_a: &[f32],
@@ -907,7 +898,7 @@ mod tests {
     /// missing term would differ by orders of magnitude more).
     #[test]
     fn fused_and_portable_loops_agree_to_rounding() {
-        if !has_avx2_fma() {
+        if Avx2Fma::detect().is_none() {
             return; // nothing to compare on this CPU
         }
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-b.toml");
@@ -916,7 +907,7 @@ mod tests {
             let mut config = ProcessorConfig::new(48_000.0);
             config.oversampling = Oversampling::Factor(factor);
             let mut p = Processor::new(speaker, &config).unwrap();
-            p.fused = fused;
+            p.fused = if fused { Avx2Fma::detect() } else { None };
             p.set_strengths(Strengths::all());
             p.snap_controls();
             let input: Vec<f32> = (0..4_000)
@@ -977,7 +968,7 @@ mod tests {
         let speaker = Speaker::from_preset_file(&path).unwrap();
         let make = |volts: f64| {
             let mut p = Processor::new(&speaker, &ProcessorConfig::new(48_000.0)).unwrap();
-            p.fused = false;
+            p.fused = None;
             p.set_strengths(Strengths::all());
             p.set_drive_gain(volts);
             p.snap_controls();
