@@ -1,11 +1,20 @@
 //! `voicecoil render`: a stimulus or a WAV through a preset, written as a measurement bundle
 //! (every predicted signal) or as one normalised WAV for listening.
+//!
+//! The render streams: the drive is produced (or read) a block at a time, and every block of
+//! output goes straight to a temporary file beside the destination, renamed into place when
+//! complete (so a failed run leaves an older result intact). Memory does not grow with the
+//! duration, except for pink noise, which is generated whole (one inverse FFT).
 
 use super::common::{parse_oversampling, SpeakerArgs};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use voicecoil::engine::{render_offline, Frame, ProcessorConfig};
-use voicecoil::measurement::{bundle_from_frames, read_drive_wav, write_wav_mono};
+use voicecoil::engine::{render_stream, Frame, Processor, ProcessorConfig};
+use voicecoil::measurement::{
+    frame_values, rendered_setup, BundleWriter, DriveWavReader, ListeningWavWriter,
+    FRAME_QUANTITIES,
+};
+use voicecoil::model::Speaker;
 use voicecoil::stimulus::Stimulus;
 
 /// Which signal `--wav-only` writes.
@@ -62,10 +71,131 @@ pub struct RenderArgs {
     pub signal: SignalChoice,
 }
 
+/// Where the drive samples come from, block by block (V).
+enum Drive {
+    /// A formula of time ([`Stimulus::sample_at`]): sample `next` of `total`.
+    Formula {
+        stimulus: Stimulus,
+        rate_hz: f64,
+        next: usize,
+        total: usize,
+    },
+    /// A signal that exists only whole (pink noise), and the next sample to hand out.
+    Whole { volts: Vec<f32>, next: usize },
+    /// A WAV file, times `volts_per_unit`.
+    Wav {
+        reader: DriveWavReader,
+        volts_per_unit: f32,
+    },
+}
+
+impl Drive {
+    /// Fills `out` with the next samples; returns how many (fewer only at the end).
+    fn fill(&mut self, out: &mut [f32]) -> Result<usize, String> {
+        match self {
+            Drive::Formula {
+                stimulus,
+                rate_hz,
+                next,
+                total,
+            } => {
+                let n = out.len().min(*total - *next);
+                for (k, o) in out[..n].iter_mut().enumerate() {
+                    *o = stimulus.sample_at(*rate_hz, *next + k).unwrap_or(0.0);
+                }
+                *next += n;
+                Ok(n)
+            }
+            Drive::Whole { volts, next } => {
+                let n = out.len().min(volts.len() - *next);
+                out[..n].copy_from_slice(&volts[*next..*next + n]);
+                *next += n;
+                Ok(n)
+            }
+            Drive::Wav {
+                reader,
+                volts_per_unit,
+            } => {
+                let n = reader.fill(out)?;
+                out[..n].iter_mut().for_each(|v| *v *= *volts_per_unit);
+                Ok(n)
+            }
+        }
+    }
+}
+
+/// What `render` prints about the run, gathered frame by frame: peak |x|, the mean x over
+/// the last 0.5 s (a ring of that length), the largest temperature rise, and the samples
+/// outside the curves' data range.
+struct Summary {
+    frames: usize,
+    peak_x_m: f64,
+    max_rise_k: f64,
+    outside: usize,
+    range_m: (f64, f64),
+    tail: Vec<f64>,
+    tail_pos: usize,
+}
+
+impl Summary {
+    fn new(speaker: &Speaker, rate: u32) -> Summary {
+        Summary {
+            frames: 0,
+            peak_x_m: 0.0,
+            max_rise_k: 0.0,
+            outside: 0,
+            range_m: speaker.curve_range_m(),
+            tail: vec![0.0; (rate as usize / 2).max(1)],
+            tail_pos: 0,
+        }
+    }
+
+    fn observe(&mut self, frames: &[Frame]) {
+        let (lo, hi) = self.range_m;
+        for f in frames {
+            self.peak_x_m = self.peak_x_m.max(f.displacement.abs());
+            self.max_rise_k = self.max_rise_k.max(f.temperature_rise);
+            if f.displacement < lo || f.displacement > hi {
+                self.outside += 1;
+            }
+            self.tail[self.tail_pos] = f.displacement;
+            self.tail_pos = (self.tail_pos + 1) % self.tail.len();
+        }
+        self.frames += frames.len();
+    }
+
+    fn print(&self, speaker: &Speaker, rate: u32, factor: u32) {
+        // The last min(frames, tail) displacements, oldest first.
+        let kept = self.frames.min(self.tail.len());
+        let start = (self.tail_pos + self.tail.len() - kept) % self.tail.len();
+        let dc = (0..kept)
+            .map(|k| self.tail[(start + k) % self.tail.len()])
+            .sum::<f64>()
+            / kept.max(1) as f64;
+        println!(
+            "{}: {} samples at {rate} Hz, internal {factor}x; peak |x| {:.2} mm, mean x over the last 0.5 s {:+.3} mm, max coil temperature rise {:.2} K",
+            speaker.name(),
+            self.frames,
+            self.peak_x_m * 1e3,
+            dc * 1e3,
+            self.max_rise_k
+        );
+        if self.outside > 0 {
+            let (lo, hi) = self.range_m;
+            eprintln!(
+                "warning: the coil left the curves' data range ({:.1}…{:.1} mm) in {} samples; the curves were extrapolated there",
+                lo * 1e3,
+                hi * 1e3,
+                self.outside
+            );
+        }
+    }
+}
+
 /// Runs `render`.
 pub fn run(a: &RenderArgs) -> Result<(), String> {
     let (speaker, strengths) = a.speaker.load()?;
-    let (volts, rate, what) = match (&a.stimulus, &a.input) {
+    let stimulus = match (&a.stimulus, &a.input) {
         (Some(text), None) => {
             let stim = Stimulus::parse(text).map_err(|e| format!("--stimulus: {e}"))?;
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
@@ -74,47 +204,73 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
                     a.seconds
                 ));
             }
-            let n = (a.seconds * a.sample_rate as f64).round() as usize;
-            (
-                stim.render(a.sample_rate as f64, n),
-                a.sample_rate,
-                text.clone(),
-            )
+            Some(stim)
         }
-        (None, Some(path)) => {
-            let (samples, rate, channels) = read_drive_wav(path)?;
+        (None, Some(_)) => None,
+        _ => return Err("give --stimulus TEXT or --input FILE.wav".into()),
+    };
+    let wav = match &a.input {
+        Some(path) if stimulus.is_none() => {
+            if !a.drive_volts.is_finite() {
+                return Err("--drive-volts must be finite".into());
+            }
+            Some(DriveWavReader::open(path)?)
+        }
+        _ => None,
+    };
+    let rate = wav.as_ref().map_or(a.sample_rate, |r| r.sample_rate_hz());
+    let mut cfg = ProcessorConfig::new(rate as f64);
+    cfg.oversampling = parse_oversampling(&a.oversampling)?;
+    cfg.propagation_delay = !a.no_propagation_delay;
+    // The processor first: it checks the rate before anything is sized by it.
+    let mut p = Processor::new(&speaker, &cfg).map_err(|e| e.to_string())?;
+    p.set_strengths(strengths);
+    p.snap_controls();
+    let factor = p.oversampling_factor();
+    let (mut drive, what) = match (stimulus, wav) {
+        (Some(stimulus), _) => {
+            let total = (a.seconds * rate as f64).round() as usize;
+            let what = a.stimulus.clone().unwrap_or_default();
+            let rate_hz = rate as f64;
+            let drive = if stimulus.sample_at(rate_hz, 0).is_some() {
+                Drive::Formula {
+                    stimulus,
+                    rate_hz,
+                    next: 0,
+                    total,
+                }
+            } else {
+                Drive::Whole {
+                    volts: stimulus.render(rate_hz, total),
+                    next: 0,
+                }
+            };
+            (drive, what)
+        }
+        (None, Some(reader)) => {
+            let path = a.input.as_deref().unwrap_or(std::path::Path::new(""));
+            let channels = reader.channels();
             if channels > 1 {
                 eprintln!(
                     "note: {} has {channels} channels; mixed to mono by averaging",
                     path.display()
                 );
             }
-            if !a.drive_volts.is_finite() {
-                return Err("--drive-volts must be finite".into());
-            }
-            let v = samples.iter().map(|s| s * a.drive_volts as f32).collect();
-            (
-                v,
-                rate,
-                format!(
-                    "{} at {} V peak per full scale",
-                    path.display(),
-                    a.drive_volts
-                ),
-            )
+            let what = format!(
+                "{} at {} V peak per full scale",
+                path.display(),
+                a.drive_volts
+            );
+            let drive = Drive::Wav {
+                reader,
+                volts_per_unit: a.drive_volts as f32,
+            };
+            (drive, what)
         }
-        _ => return Err("give --stimulus TEXT or --input FILE.wav".into()),
+        (None, None) => return Err("give --stimulus TEXT or --input FILE.wav".into()),
     };
-    let mut cfg = ProcessorConfig::new(rate as f64);
-    cfg.oversampling = parse_oversampling(&a.oversampling)?;
-    cfg.propagation_delay = !a.no_propagation_delay;
-    let proc = voicecoil::engine::Processor::new(&speaker, &cfg).map_err(|e| e.to_string())?;
-    let factor = proc.oversampling_factor();
-    let frames = render_offline(&speaker, &cfg, strengths, &volts).map_err(|e| e.to_string())?;
-    report(&speaker, &frames, rate, factor);
-    if let Some(dir) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    }
+    let mut summary = Summary::new(&speaker, rate);
+    let source = |buf: &mut [f32]| drive.fill(buf);
     if a.wav_only {
         let pick: fn(&Frame) -> f64 = match a.signal {
             SignalChoice::Pressure => |f| f.pressure,
@@ -124,53 +280,46 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
             SignalChoice::Voltage => |f| f.voltage,
             SignalChoice::TemperatureRise => |f| f.temperature_rise,
         };
-        let samples: Vec<f32> = frames.iter().map(|f| pick(f) as f32).collect();
-        let gain = write_wav_mono(&a.out, &samples, rate, true).map_err(|e| e.to_string())?;
+        let mut w = ListeningWavWriter::create(&a.out, rate, true).map_err(|e| e.to_string())?;
+        let mut block = Vec::new();
+        render_stream(&mut p, source, |_, frames: &[Frame]| {
+            summary.observe(frames);
+            block.clear();
+            block.extend(frames.iter().map(|f| pick(f) as f32));
+            w.push(&block).map_err(|e| e.to_string())
+        })?;
+        let gain = w.finish().map_err(|e| e.to_string())?;
+        summary.print(&speaker, rate, factor);
         println!(
             "wrote {} ({:?}, gain {gain:.4e} per SI unit)",
             a.out.display(),
             a.signal
         );
     } else {
-        let mut b = bundle_from_frames(speaker.name(), rate, &speaker, &frames);
+        let mut w = BundleWriter::create(
+            &a.out,
+            speaker.name(),
+            rate,
+            rendered_setup(&speaker),
+            &FRAME_QUANTITIES,
+        )
+        .map_err(|e| e.to_string())?;
+        render_stream(&mut p, source, |_, frames: &[Frame]| {
+            summary.observe(frames);
+            frames
+                .iter()
+                .try_for_each(|f| w.push(&frame_values(f)))
+                .map_err(|e| e.to_string())
+        })?;
         let on: Vec<&str> = strengths.enabled().map(|e| e.key()).collect();
-        b.note = Some(format!(
+        let note = format!(
             "voicecoil render: {what}; effects: {}; oversampling {factor}x; pressure {} the propagation delay r/c",
             if on.is_empty() { "none".to_string() } else { on.join(",") },
             if cfg.propagation_delay { "includes" } else { "excludes" }
-        ));
-        b.write(&a.out).map_err(|e| e.to_string())?;
+        );
+        w.finish(Some(note)).map_err(|e| e.to_string())?;
+        summary.print(&speaker, rate, factor);
         println!("wrote {} (+ WAV beside it)", a.out.display());
     }
     Ok(())
-}
-
-fn report(speaker: &voicecoil::model::Speaker, frames: &[Frame], rate: u32, factor: u32) {
-    let n = frames.len().max(1);
-    let tail = &frames[n - n.min(rate as usize / 2)..];
-    let peak = frames
-        .iter()
-        .fold(0.0f64, |m, f| m.max(f.displacement.abs()));
-    let dc = tail.iter().map(|f| f.displacement).sum::<f64>() / tail.len().max(1) as f64;
-    let t_max = frames.iter().fold(0.0f64, |m, f| m.max(f.temperature_rise));
-    let (lo, hi) = speaker.curve_range_m();
-    let outside = frames
-        .iter()
-        .filter(|f| f.displacement < lo || f.displacement > hi)
-        .count();
-    println!(
-        "{}: {} samples at {rate} Hz, internal {factor}x; peak |x| {:.2} mm, mean x over the last 0.5 s {:+.3} mm, max coil temperature rise {:.2} K",
-        speaker.name(),
-        frames.len(),
-        peak * 1e3,
-        dc * 1e3,
-        t_max
-    );
-    if outside > 0 {
-        eprintln!(
-            "warning: the coil left the curves' data range ({:.1}…{:.1} mm) in {outside} samples; the curves were extrapolated there",
-            lo * 1e3,
-            hi * 1e3
-        );
-    }
 }

@@ -24,4 +24,4 @@ pub use meters::Meters;
 pub use processor::{
     process_pair, EngineError, Frame, Output, Oversampling, Processor, ProcessorConfig,
 };
-pub use render::{render_offline, render_until, render_with};
+pub use render::{render_offline, render_stream, render_until, render_with, STREAM_BLOCK};

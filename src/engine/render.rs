@@ -1,8 +1,15 @@
 //! Offline rendering: the same [`Processor`] the audio thread runs, with its latency removed
 //! so that output sample `n` is the state at the instant of input sample `n`.
+//!
+//! [`render_stream`] does it block by block in bounded memory (one block of input and one of
+//! output, [`STREAM_BLOCK`] samples each), for renders of any length straight to disk;
+//! [`render_offline`], [`render_with`] and [`render_until`] collect the output in memory.
 
 use super::processor::{EngineError, Frame, Processor, ProcessorConfig};
 use crate::model::{Speaker, Strengths};
+
+/// Samples per block of [`render_stream`] (host samples).
+pub const STREAM_BLOCK: usize = 4096;
 
 /// Renders `volts` (the terminal voltage, V, one value per host sample) through `speaker` with
 /// fixed `strengths`, compensating the processor's latency. Allocates.
@@ -24,31 +31,72 @@ pub fn render_with(p: &mut Processor, volts: &[f32]) -> Vec<Frame> {
     render_until(p, volts, |_| false).unwrap_or_default()
 }
 
-/// Like [`render_with`], but asks `stop` after every chunk of 4096 samples and returns `None`
-/// as soon as it says yes (e.g. a fitter abandoning an unphysical trial on the first
-/// divergence: `|p| p.meters().divergence_count() > 0`).
+/// Like [`render_with`], but asks `stop` after every block of [`STREAM_BLOCK`] samples and
+/// returns `None` as soon as it says yes (e.g. a fitter abandoning an unphysical trial on the
+/// first divergence: `|p| p.meters().divergence_count() > 0`).
 pub fn render_until(
     p: &mut Processor,
     volts: &[f32],
     mut stop: impl FnMut(&Processor) -> bool,
 ) -> Option<Vec<Frame>> {
-    let latency = p.latency_samples();
-    let total = volts.len() + latency;
-    let mut out = vec![Frame::default(); total];
-    const CHUNK: usize = 4096;
-    let mut input = [0.0f32; CHUNK];
-    let mut start = 0;
-    while start < total {
-        let n = CHUNK.min(total - start);
-        for (k, v) in input[..n].iter_mut().enumerate() {
-            *v = volts.get(start + k).copied().unwrap_or(0.0);
-        }
-        p.process(&input[..n], &mut out[start..start + n]);
+    let mut out = Vec::with_capacity(volts.len());
+    let mut rest = volts;
+    let source = |buf: &mut [f32]| {
+        let n = buf.len().min(rest.len());
+        buf[..n].copy_from_slice(&rest[..n]);
+        rest = &rest[n..];
+        Ok::<usize, ()>(n)
+    };
+    let sink = |p: &Processor, frames: &[Frame]| {
+        out.extend_from_slice(frames);
         if stop(p) {
-            return None;
+            Err(())
+        } else {
+            Ok(())
         }
-        start += n;
-    }
-    out.drain(..latency);
+    };
+    render_stream(p, source, sink).ok()?;
     Some(out)
+}
+
+/// Renders a signal of any length in bounded memory, latency compensated: `source` fills
+/// its buffer with the next drive samples (V per input unit, the processor's drive gain
+/// applied) and returns how many it wrote (fewer than the buffer's length: the signal ends
+/// there); `sink` receives the output frames in order, one block at a time, with the
+/// processor as it stands after the block (for its meters). As many frames come out as
+/// samples went in. The first error of either stops the render and is returned; else the
+/// number of frames. Allocates two blocks, not the signal.
+pub fn render_stream<E>(
+    p: &mut Processor,
+    mut source: impl FnMut(&mut [f32]) -> Result<usize, E>,
+    mut sink: impl FnMut(&Processor, &[Frame]) -> Result<(), E>,
+) -> Result<usize, E> {
+    let mut input = vec![0.0f32; STREAM_BLOCK];
+    let mut out = vec![Frame::default(); STREAM_BLOCK];
+    // Output frames still to drop (the latency), input samples read, frames emitted.
+    let mut skip = p.latency_samples();
+    let (mut read, mut emitted) = (0usize, 0usize);
+    let mut ended = false;
+    while !ended || emitted < read {
+        let mut n = 0;
+        if !ended {
+            n = source(&mut input)?.min(STREAM_BLOCK);
+            read += n;
+            ended = n < STREAM_BLOCK;
+        }
+        if ended {
+            // Flush the latency with silence, no further than the frames still owed.
+            let owed = read - emitted + skip;
+            let pad = (STREAM_BLOCK - n).min(owed.saturating_sub(n));
+            input[n..n + pad].iter_mut().for_each(|v| *v = 0.0);
+            n += pad;
+        }
+        p.process(&input[..n], &mut out[..n]);
+        let dropped = skip.min(n);
+        skip -= dropped;
+        let keep = (n - dropped).min(read - emitted);
+        sink(p, &out[dropped..dropped + keep])?;
+        emitted += keep;
+    }
+    Ok(emitted)
 }

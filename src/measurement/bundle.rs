@@ -5,8 +5,9 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use super::error::{BundleError, Problem};
-use super::manifest::{ManifestDoc, SetupDoc, SignalDoc};
+use super::manifest::{ManifestDoc, SignalDoc};
 use super::quantity::{Quantity, Unit};
+use super::stream::{manifest_doc, wav_beside};
 use super::wav::{read_wav, write_float_wav, WavData};
 use super::{ENCLOSURES, FORMAT};
 
@@ -255,25 +256,8 @@ impl Bundle {
         let manifest = manifest_path.as_ref();
         self.validate(manifest)?;
         let fail = |field: &str, file: &Path, p: Problem| error(manifest, field, file, p);
-        let stem = manifest
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .ok_or_else(|| {
-                fail(
-                    "manifest",
-                    manifest,
-                    Problem::Write("the path has no UTF-8 file name".into()),
-                )
-            })?;
-        let wav_name = format!("{stem}.wav");
-        let wav_path = manifest.with_file_name(&wav_name);
-        if wav_path == manifest {
-            return Err(fail(
-                "manifest",
-                manifest,
-                Problem::Write("the manifest path must not end in .wav".into()),
-            ));
-        }
+        let (wav_name, wav_path) =
+            wav_beside(manifest).map_err(|p| fail("manifest", manifest, p))?;
         for (i, s) in self.signals.iter().enumerate() {
             if let Some(v) = s.data.iter().find(|v| !(**v as f32).is_finite()) {
                 return Err(fail(
@@ -293,29 +277,15 @@ impl Bundle {
         let channels: Vec<&[f64]> = self.signals.iter().map(|s| s.data.as_slice()).collect();
         write_float_wav(&wav_path, self.sample_rate_hz, &channels)
             .map_err(|e| fail("signal", &wav_path, Problem::Write(e)))?;
-        let doc = ManifestDoc {
-            format: FORMAT.to_string(),
-            name: self.name.clone(),
-            sample_rate: self.sample_rate_hz,
-            note: self.note.clone(),
-            setup: SetupDoc {
-                enclosure: self.setup.enclosure.clone(),
-                ambient_temperature_c: self.setup.ambient_temperature_c,
-                mic_distance_m: self.setup.mic_distance_m,
-            },
-            signals: self
-                .signals
-                .iter()
-                .enumerate()
-                .map(|(i, s)| SignalDoc {
-                    quantity: s.quantity.key().to_string(),
-                    file: wav_name.clone(),
-                    channel: Some(i as u32),
-                    unit: s.quantity.si_unit().key().to_string(),
-                    scale: Some(1.0),
-                })
-                .collect(),
-        };
+        let quantities: Vec<Quantity> = self.quantities().collect();
+        let doc = manifest_doc(
+            &self.name,
+            self.sample_rate_hz,
+            self.note.clone(),
+            &self.setup,
+            &quantities,
+            &wav_name,
+        );
         let text = doc
             .to_toml()
             .map_err(|e| fail("manifest", manifest, Problem::Write(e)))?;
@@ -324,7 +294,7 @@ impl Bundle {
     }
 }
 
-fn check_rate(sample_rate_hz: u32) -> Result<(), Problem> {
+pub(super) fn check_rate(sample_rate_hz: u32) -> Result<(), Problem> {
     if sample_rate_hz == 0 {
         return Err(Problem::OutOfRange {
             value: "0".into(),
@@ -334,7 +304,7 @@ fn check_rate(sample_rate_hz: u32) -> Result<(), Problem> {
     Ok(())
 }
 
-fn check_setup(setup: &Setup) -> Result<(), (String, Problem)> {
+pub(super) fn check_setup(setup: &Setup) -> Result<(), (String, Problem)> {
     if let Some(e) = &setup.enclosure {
         if !ENCLOSURES.contains(&e.as_str()) {
             return Err((

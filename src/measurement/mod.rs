@@ -10,12 +10,17 @@ mod error;
 mod frames;
 mod manifest;
 mod quantity;
+mod stream;
 mod wav;
 
 pub use bundle::{Bundle, Setup, SignalData};
 pub use error::{BundleError, Problem, WavWriteError};
-pub use frames::{bundle_from_frames, read_drive_wav};
+pub use frames::{
+    bundle_from_frames, frame_values, read_drive_wav, rendered_setup, DriveWavReader,
+    FRAME_QUANTITIES,
+};
 pub use quantity::{Quantity, Unit};
+pub use stream::{BundleWriter, ListeningWavWriter};
 pub use wav::write_wav_mono;
 
 /// The `format` string of the manifest version this module reads and writes.

@@ -102,7 +102,7 @@ pub(crate) fn write_float_wav(
 }
 
 /// Peak level of a normalised listening file: -1 dBFS.
-const LISTENING_PEAK: f32 = 0.891_250_9; // 10^(-1/20)
+pub(super) const LISTENING_PEAK: f32 = 0.891_250_9; // 10^(-1/20)
 
 /// Writes a mono 32-bit float WAV for listening (`render --wav-only`).
 ///

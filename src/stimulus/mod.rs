@@ -169,35 +169,55 @@ impl Stimulus {
 
     /// `n` samples at `sample_rate_hz` (V). Allocates.
     pub fn render(&self, sample_rate_hz: f64, n: usize) -> Vec<f32> {
-        let t = |k: usize| k as f64 / sample_rate_hz;
-        let mut out: Vec<f64> = match &self.signal {
-            Signal::Sine { freq_hz, peak_v } => (0..n)
-                .map(|k| peak_v * (2.0 * PI * freq_hz * t(k)).sin())
-                .collect(),
+        if let Signal::Pink {
+            rms_v,
+            lo_hz,
+            hi_hz,
+            seed,
+        } = &self.signal
+        {
+            let mut out = pink(n, sample_rate_hz, *lo_hz, *hi_hz, *rms_v, *seed);
+            let fade = self.fade_samples(sample_rate_hz);
+            for (k, v) in out.iter_mut().take(fade).enumerate() {
+                *v *= fade_gain(k, fade);
+            }
+            return out.into_iter().map(|v| v as f32).collect();
+        }
+        (0..n)
+            .map(|k| self.sample_at(sample_rate_hz, k).unwrap_or(0.0))
+            .collect()
+    }
+
+    /// Sample `k` (V) at `sample_rate_hz`, fade-in applied, equal to `render(..)[k]`, for the
+    /// signals that are a formula of time (sine, two-tone, silence), so that a long signal can
+    /// be produced block by block in bounded memory. `None` for pink noise, which exists only
+    /// as a whole (one inverse FFT over its length).
+    pub fn sample_at(&self, sample_rate_hz: f64, k: usize) -> Option<f32> {
+        let t = k as f64 / sample_rate_hz;
+        let v = match &self.signal {
+            Signal::Sine { freq_hz, peak_v } => peak_v * (2.0 * PI * freq_hz * t).sin(),
             Signal::TwoTone {
                 f1_hz,
                 u1_v,
                 f2_hz,
                 u2_v,
-            } => (0..n)
-                .map(|k| {
-                    u1_v * (2.0 * PI * f1_hz * t(k)).sin() + u2_v * (2.0 * PI * f2_hz * t(k)).sin()
-                })
-                .collect(),
-            Signal::Pink {
-                rms_v,
-                lo_hz,
-                hi_hz,
-                seed,
-            } => pink(n, sample_rate_hz, *lo_hz, *hi_hz, *rms_v, *seed),
-            Signal::Silence => vec![0.0; n],
+            } => u1_v * (2.0 * PI * f1_hz * t).sin() + u2_v * (2.0 * PI * f2_hz * t).sin(),
+            Signal::Pink { .. } => return None,
+            Signal::Silence => 0.0,
         };
-        let fade = (self.fade_in_s * sample_rate_hz).round() as usize;
-        for (k, v) in out.iter_mut().take(fade).enumerate() {
-            *v *= 0.5 - 0.5 * (PI * k as f64 / fade as f64).cos();
-        }
-        out.into_iter().map(|v| v as f32).collect()
+        let fade = self.fade_samples(sample_rate_hz);
+        Some(if k < fade { v * fade_gain(k, fade) } else { v } as f32)
     }
+
+    /// Length of the fade-in (samples).
+    fn fade_samples(&self, sample_rate_hz: f64) -> usize {
+        (self.fade_in_s * sample_rate_hz).round() as usize
+    }
+}
+
+/// Raised-cosine fade-in gain of sample `k` of a `fade`-sample fade.
+fn fade_gain(k: usize, fade: usize) -> f64 {
+    0.5 - 0.5 * (PI * k as f64 / fade as f64).cos()
 }
 
 /// SplitMix64: a small, well-known deterministic generator (uniform in [0, 1)).
