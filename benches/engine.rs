@@ -4,6 +4,14 @@
 //! run, and the error against a high-accuracy (32×) render beside each.
 //! Run: `cargo bench --bench engine`. Not a test: nothing is asserted.
 //!
+//! Instruction counts (deterministic, unlike the clock of a shared VM): build with
+//! `cargo bench --bench engine --no-run`, then run the bench binary under callgrind with
+//! `--case PRESET EFFECTS OVERSAMPLING OUTPUTS` (e.g. `--case driver-a all auto all`;
+//! EFFECTS `all` or `linear`, OVERSAMPLING `auto` or a factor, OUTPUTS `all` or
+//! `pressure`) or `--case baseline`: it renders the bench's second of audio once, and the
+//! inclusive cost of `Processor::process` (or `baseline::render`) divided by 48,000 is the
+//! instructions per host sample (`docs/speed.md` has the script).
+//!
 //! Each figure is the fastest of [`RUNS`] runs over one second of audio in 64-sample blocks,
 //! with the median beside it. The baseline runs alternate with the engine's, so both see the
 //! same machine; the ratio (fastest engine run / fastest baseline run) is what compares
@@ -60,7 +68,56 @@ struct Row {
     baseline: f64,
 }
 
+/// `--case …` (see the module docs): one render of the bench's signal, for callgrind.
+fn run_case(args: &[String]) {
+    let n = FS as usize;
+    let words: Vec<&str> = args.iter().map(String::as_str).collect();
+    if words == ["baseline"] {
+        let spk = Speaker::from_preset_file(Path::new("presets/driver-a.toml")).unwrap();
+        let model = baseline::Model::from_speaker(&spk);
+        let input = drive("driver-a", 10.0, n);
+        let mut out = vec![baseline::Sample::default(); n];
+        baseline::render(&model, FS, black_box(&input), &mut out);
+        black_box(&out);
+        return;
+    }
+    let [preset, effects, os, outputs] = words[..] else {
+        panic!("--case PRESET EFFECTS OVERSAMPLING OUTPUTS, or --case baseline");
+    };
+    let spk = Speaker::from_preset_file(Path::new(&format!("presets/{preset}.toml"))).unwrap();
+    let amp = match preset {
+        "driver-a" => 10.0,
+        "driver-b" => 6.0,
+        _ => 2.0,
+    };
+    let input = drive(preset, amp, n);
+    let mut cfg = ProcessorConfig::new(FS);
+    cfg.oversampling = match os {
+        "auto" => Oversampling::Auto,
+        f => Oversampling::Factor(f.parse().expect("oversampling factor")),
+    };
+    let mut p = Processor::new(&spk, &cfg).unwrap();
+    p.set_strengths(match effects {
+        "all" => Strengths::all(),
+        _ => Strengths::none(),
+    });
+    p.snap_controls();
+    if outputs == "pressure" {
+        p.set_outputs(&[Output::Pressure]);
+    }
+    let mut out = vec![Frame::default(); n];
+    for (i, o) in input.chunks(64).zip(out.chunks_mut(64)) {
+        p.process(i, o);
+    }
+    black_box(&out);
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if let Some(k) = args.iter().position(|a| a == "--case") {
+        run_case(&args[k + 1..]);
+        return;
+    }
     println!(
         "machine probe before: {:.3} ns per f64 add (32 independent chains)",
         voicecoil::machine::add_throughput_ns()
