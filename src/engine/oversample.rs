@@ -130,6 +130,8 @@ fn up_kernel_any<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64]
 #[inline(always)]
 fn up_dispatch<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     match ratio {
+        #[cfg(target_arch = "x86_64")]
+        2 if FUSED => avx2::up_kernel_2(coeffs, window, out),
         2 => up_kernel::<2, FUSED>(coeffs, window, out),
         #[cfg(target_arch = "x86_64")]
         4 if FUSED => avx2::up_kernel_4(coeffs, window, out),
@@ -226,16 +228,47 @@ fn dot_dispatch<const FUSED: bool>(taps: &[f64], window: &[f64]) -> f64 {
     dot::<FUSED>(taps, window)
 }
 
-/// The two hottest kernels written out in AVX2 + FMA for the fused build (LLVM packs the
+/// The hottest kernels written out in AVX2 + FMA for the fused build (LLVM packs the
 /// generic ones two lanes wide and keeps their loop counters): the same operations in the
-/// same order as [`up_kernel`]`::<4, true>` and [`dot`]`::<true>`, so bit for bit their
-/// results (tested below).
+/// same order as [`up_kernel`]`::<2, true>`, [`up_kernel`]`::<4, true>` and
+/// [`dot`]`::<true>`, so bit for bit their results (tested below).
 ///
 /// Real-time contract: never allocate; the slice lengths are checked once up front.
 #[cfg(target_arch = "x86_64")]
 mod avx2 {
     use super::{DOT_LANES, UP_WINDOW};
     use std::arch::x86_64::*;
+
+    /// [`super::up_kernel`]`::<2, true>`: lanes 0, 1 of one register hold the even sums of
+    /// phases 0, 1 and lanes 2, 3 the odd sums, so one multiply-add takes a pair of history
+    /// samples (their four coefficients are contiguous).
+    #[inline(always)]
+    pub fn up_kernel_2(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+        let (c, w, out) = (
+            &coeffs[..2 * UP_WINDOW],
+            &window[..UP_WINDOW],
+            &mut out[..2],
+        );
+        // SAFETY: as in `up_kernel_4`; the loads read c[4k..4k + 4] and w[2k..2k + 2] with
+        // 2k + 1 < UP_WINDOW, the tail c[2(W − 1)..2W] and w[W − 1], and the store out[..2].
+        unsafe {
+            let (cp, wp) = (c.as_ptr(), w.as_ptr());
+            let mut sums = _mm256_setzero_pd();
+            for k in 0..UP_WINDOW / 2 {
+                // [x0, x1] → [x0, x0, x1, x1]
+                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(wp.add(2 * k)));
+                let x = _mm256_permute4x64_pd(pair, 0b01_01_00_00);
+                sums = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(4 * k)), x, sums);
+            }
+            let mut even = _mm256_castpd256_pd128(sums);
+            let odd = _mm256_extractf128_pd(sums, 1);
+            if UP_WINDOW % 2 == 1 {
+                let x = _mm_set1_pd(*wp.add(UP_WINDOW - 1));
+                even = _mm_fmadd_pd(_mm_loadu_pd(cp.add(2 * (UP_WINDOW - 1))), x, even);
+            }
+            _mm_storeu_pd(out.as_mut_ptr(), _mm_add_pd(even, odd));
+        }
+    }
 
     /// [`super::up_kernel`]`::<4, true>`.
     #[inline(always)]
@@ -246,8 +279,9 @@ mod avx2 {
             &mut out[..4],
         );
         // SAFETY: reached only with the crate-private `FUSED`, i.e. in code compiled for
-        // AVX2 + FMA that runs through a detected `cpu::Avx2Fma`; every load reads inside the slices above (4·UP_WINDOW
-        // coefficients, UP_WINDOW samples) and the store writes out[..4].
+        // AVX2 + FMA that runs through a detected `cpu::Avx2Fma`; every load reads inside
+        // the slices above (4·UP_WINDOW coefficients, UP_WINDOW samples) and the store
+        // writes out[..4].
         unsafe {
             let (cp, wp) = (c.as_ptr(), w.as_ptr());
             let mut even = _mm256_setzero_pd();
@@ -510,6 +544,12 @@ mod tests {
             up_kernel::<4, true>(&up.coeffs, &window, &mut a);
             avx2::up_kernel_4(&up.coeffs, &window, &mut b);
             assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            let up = Upsampler::new(2);
+            let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
+            up_kernel::<2, true>(&up.coeffs, &window, &mut a);
+            avx2::up_kernel_2(&up.coeffs, &window, &mut b);
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            assert!(a[0] != 0.0 && a[1] != 0.0);
             for factor in [2, 4] {
                 let dec = Decimator::new(factor);
                 let window = noise(dec.len, factor);

@@ -505,27 +505,32 @@ impl Processor {
         self.process_samples::<true>(input, out);
     }
 
-    /// The per-sample loop; inlined, with everything it calls, into both variants.
+    /// The per-sample loop; inlined, with everything it calls, into both variants. The state
+    /// lives in a local for the whole block (as the pair's does), not in `self`: no copy in
+    /// and out of the processor at every step.
     #[inline(always)]
     fn process_samples<const FUSED: bool>(&mut self, input: &[f32], out: &mut [Frame]) {
+        let mut z = self.z;
         for (x, frame) in input.iter().zip(out.iter_mut()) {
-            *frame = self.tick::<FUSED>(*x as f64);
+            *frame = self.tick::<FUSED>(&mut z, *x as f64);
         }
+        self.z = z;
     }
 
     #[inline(always)]
-    fn tick<const FUSED: bool>(&mut self, input: f64) -> Frame {
+    fn tick<const FUSED: bool>(&mut self, z: &mut State, input: f64) -> Frame {
         self.tick_begin::<FUSED>(input);
         let mut emitted = [0.0; DECIMATED_CHANNELS];
         for k in 0..self.factor {
             let (u0, uh, u1) = self.step_voltages(k);
-            let z = self.z;
             let (p, c, kc, h) = (&self.plant, &self.controls, &self.consts, self.step_s);
-            let (next, q_dot) = rk4_lanes::<f64, FUSED>(p, c, kc, &z, u0, uh, u1, h);
-            let start = StepStart::of(&z);
-            if self.step_end::<FUSED>(start, is_sane(&next), q_dot, &mut emitted) {
-                self.z = next;
-            }
+            let (next, q_dot) = rk4_lanes::<f64, FUSED>(p, c, kc, z, u0, uh, u1, h);
+            let start = StepStart::of(z);
+            *z = if self.step_end::<FUSED>(start, is_sane(&next), q_dot, &mut emitted) {
+                next
+            } else {
+                [0.0; N_STATE]
+            };
         }
         self.tick_end(emitted)
     }
