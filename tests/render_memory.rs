@@ -1,7 +1,9 @@
 //! `render` in bounded memory (issue 12): the streaming pipeline that `voicecoil render` runs
 //! (a stimulus sample by sample → [`render_stream`] → [`BundleWriter`]) holds the same heap
 //! whether it renders one second or ten, and writes exactly what the in-memory render gives.
-//! Peak heap is measured by a counting allocator, not by wall clock or RSS.
+//! Peak heap is measured by a counting allocator, not by wall clock or RSS. And `render`
+//! writes atomically (issue 13, class 5): a run that fails half-way leaves the older bundle
+//! as it was, and no temporary file.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::PathBuf;
@@ -168,4 +170,92 @@ fn streamed_bundle_equals_the_in_memory_render() {
         i.iter().any(|v| v.abs() > 1.0),
         "a real current was rendered"
     );
+}
+
+/// A render that fails after it has started writing (a NaN in the middle of the input WAV)
+/// must leave the previous bundle byte for byte, and nothing else, in the folder.
+#[test]
+fn a_failed_render_leaves_the_previous_bundle_intact() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let d = out_dir("render_atomic");
+    let voicecoil = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_voicecoil"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let out = d.join("run.toml");
+    let out_s = out.to_str().unwrap();
+    let good = voicecoil(&[
+        "render",
+        "--preset",
+        "presets/driver-b.toml",
+        "--stimulus",
+        "sine 50Hz 2V",
+        "--seconds",
+        "0.5",
+        "--out",
+        out_s,
+    ]);
+    assert!(
+        good.status.success(),
+        "{}",
+        String::from_utf8_lossy(&good.stderr)
+    );
+    let before = (
+        std::fs::read(&out).unwrap(),
+        std::fs::read(d.join("run.wav")).unwrap(),
+    );
+    // 3 stream blocks of a float WAV, a NaN in the second.
+    let bad_wav = d.join("bad.wav");
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 48_000,
+        bits_per_sample: 32,
+        sample_format: hound::SampleFormat::Float,
+    };
+    let mut w = hound::WavWriter::create(&bad_wav, spec).unwrap();
+    for k in 0..3 * STREAM_BLOCK {
+        let v = if k == STREAM_BLOCK + 7 { f32::NAN } else { 0.1 };
+        w.write_sample(v).unwrap();
+    }
+    w.finalize().unwrap();
+    let bad = voicecoil(&[
+        "render",
+        "--preset",
+        "presets/driver-b.toml",
+        "--input",
+        bad_wav.to_str().unwrap(),
+        "--out",
+        out_s,
+    ]);
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        err.contains("bad.wav") && err.contains("not finite"),
+        "{err}"
+    );
+    let after = (
+        std::fs::read(&out).unwrap(),
+        std::fs::read(d.join("run.wav")).unwrap(),
+    );
+    assert!(before == after, "the previous bundle was changed");
+    let mut names: Vec<String> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["bad.wav", "run.toml", "run.wav"]);
+    // A folder as --out is refused, not written beside.
+    let dir = voicecoil(&[
+        "render",
+        "--preset",
+        "presets/driver-b.toml",
+        "--stimulus",
+        "sine 50Hz 2V",
+        "--out",
+        &format!("{}/", d.display()),
+    ]);
+    assert!(!dir.status.success());
+    assert!(String::from_utf8_lossy(&dir.stderr).contains("directory"));
 }
