@@ -3,8 +3,10 @@
 //! A bundle is a TOML manifest plus WAV files beside it. [`Bundle::read`] converts every
 //! signal to SI once at load and refuses anything that breaks the spec with a [`BundleError`]
 //! naming the manifest, the field and the file. [`Bundle::write`] writes the manifest and one
-//! multi-channel 32-bit float WAV (`<stem>.wav`, SI units, scale 1).
+//! multi-channel 32-bit float WAV (`<stem>.wav`, SI units, scale 1), atomically
+//! ([`atomic`]: temporary file in the same folder, renamed into place).
 
+pub mod atomic;
 mod bundle;
 mod error;
 mod frames;
