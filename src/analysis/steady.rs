@@ -145,6 +145,17 @@ impl SteadyRunner {
             std::mem::swap(&mut prev, &mut cur);
             p.process(period_volts, &mut cur);
             out_of_range |= meters.out_of_range();
+            if meters.divergence_count() > divergences_before {
+                // Diverged: the state was reset to rest; running on would only repeat it
+                // (and cost a reset per internal step). Not settled, flagged out of range.
+                return SteadyBlock {
+                    frames: cur,
+                    blocks_run: block,
+                    settled: false,
+                    residual: f64::INFINITY,
+                    out_of_range: true,
+                };
+            }
             if block > config.min_blocks.max(1) {
                 let last = residual;
                 residual = relative_change(&prev, &cur, |f| f.displacement).max(relative_change(

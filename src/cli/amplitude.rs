@@ -46,7 +46,7 @@ pub fn run(args: &AmplitudeArgs) -> Result<(), String> {
     let s = settings(&args.common)?;
     let sets = effect_sets(&args.common, &spk, strengths, s.steady.thermal);
     let (u0, u1) = parse_hz_range(&args.volts.replace(['V', 'v'], ""))?;
-    let n = args.points.max(1);
+    let n = super::sizes::count("--points", args.points, super::sizes::MAX_SWEEP_POINTS)?;
     let volts: Vec<f64> = (0..n)
         .map(|j| {
             if n == 1 {

@@ -38,9 +38,10 @@ impl ModelArgs {
     pub fn load(&self) -> Result<(Speaker, Strengths), String> {
         let mut s = Speaker::from_preset_file(&self.model).map_err(|e| e.to_string())?;
         if let Some(r) = self.mic_distance_m {
-            if !(r.is_finite() && r > 0.0) {
+            let max = voicecoil::model::MAX_MIC_DISTANCE_M;
+            if !(r.is_finite() && r > 0.0 && r <= max) {
                 return Err(format!(
-                    "--mic-distance-m: `{r}` must be finite and positive (m)"
+                    "--mic-distance-m: `{r}` must be above 0 and at most {max} m"
                 ));
             }
             s.mic_distance_m = r;
@@ -73,12 +74,50 @@ pub fn load_recording_for(model: &ModelArgs, path: &Path) -> Result<Recording, S
     Ok(rec)
 }
 
-/// Write a text file, creating its directory; the error names the file.
+/// Write a text file atomically, creating its directory; the error names the file. A failed
+/// write leaves an older file intact; a folder as `path` is refused.
 pub fn write_file(path: &Path, text: &str) -> Result<(), String> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    voicecoil::measurement::atomic::write(path, text).map_err(|e| e.to_string())
+}
+
+/// Says on stderr which rows of a distortion CSV take no part: empty cells, and levels with no
+/// voltage (neither in the file nor in `--level-voltage`); refuses a file in which no level
+/// has a voltage (nothing could be compared).
+fn report_dropped(
+    path: &Path,
+    curves: &DistortionCurves,
+    volts: &std::collections::BTreeMap<String, f64>,
+) -> Result<(), String> {
+    if let Some(s) = curves.dropped_summary() {
+        eprintln!("warning: {}: {s}", path.display());
     }
-    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()))
+    let levels = curves.levels();
+    let without: Vec<&String> = levels
+        .iter()
+        .filter(|l| !volts.contains_key(*l) && !curves.level_voltage_v_rms.contains_key(*l))
+        .collect();
+    if without.is_empty() {
+        return Ok(());
+    }
+    let rows = curves
+        .points
+        .iter()
+        .filter(|p| without.contains(&&p.level))
+        .count();
+    let names: Vec<&str> = without.iter().map(|l| l.as_str()).collect();
+    let names = names.join(", ");
+    let how = "add a voltage column or --level-voltage LEVEL=VOLTS";
+    if without.len() == levels.len() {
+        return Err(format!(
+            "{}: {rows} point(s) of level(s) {names} have no voltage ({how}): nothing to compare",
+            path.display()
+        ));
+    }
+    eprintln!(
+        "warning: {}: dropped {rows} point(s) of level(s) {names}: they have no voltage ({how})",
+        path.display()
+    );
+    Ok(())
 }
 
 /// Arguments of `compare`.
@@ -143,12 +182,15 @@ pub fn run(a: &CompareArgs) -> Result<(), String> {
             let v: f64 = v
                 .trim()
                 .parse()
-                .map_err(|_| format!("--level-voltage: `{v}` is not a number"))?;
+                .ok()
+                .filter(|v: &f64| v.is_finite() && *v > 0.0)
+                .ok_or_else(|| format!("--level-voltage: `{v}` is not a positive voltage"))?;
             volts.insert(l.trim().to_string(), v);
         }
         let mut all = Vec::new();
         for f in &a.distortion {
             let curves = DistortionCurves::read(f, None).map_err(|e| e.to_string())?;
+            report_dropped(f, &curves, &volts)?;
             let r = voicecoil::compare::distortion::compare_curves_named(
                 &spk,
                 st,

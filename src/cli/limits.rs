@@ -55,11 +55,8 @@ pub fn run(args: &LimitsArgs) -> Result<(), String> {
     if let Some(path) = &args.out {
         voicecoil::report::table::ensure_parent(path)?;
         let doc = serde_json::json!({ "speaker": spk.name(), "limits": list, "xmax": limits::xmax(&list) });
-        std::fs::write(
-            path,
-            serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?,
-        )
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
+        super::compare::write_file(path, &text)?;
     }
     Ok(())
 }

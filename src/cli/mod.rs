@@ -10,5 +10,6 @@ pub mod render;
 pub mod amplitude;
 pub mod limits;
 pub mod report;
+pub mod sizes;
 pub mod small_signal;
 pub mod sweep;

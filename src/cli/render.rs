@@ -65,9 +65,13 @@ pub struct RenderArgs {
 /// Runs `render`.
 pub fn run(a: &RenderArgs) -> Result<(), String> {
     let (speaker, strengths) = a.speaker.load()?;
+    voicecoil::measurement::atomic::check_target(&a.out).map_err(|e| format!("--out: {e}"))?;
     let (volts, rate, what) = match (&a.stimulus, &a.input) {
         (Some(text), None) => {
             let stim = Stimulus::parse(text).map_err(|e| format!("--stimulus: {e}"))?;
+            super::sizes::sample_rate("--sample-rate", f64::from(a.sample_rate))?;
+            stim.check(f64::from(a.sample_rate))
+                .map_err(|e| format!("--stimulus: {e}"))?;
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
                 return Err(format!(
                     "--seconds must be within (0, 3600], is {}",

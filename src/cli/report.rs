@@ -197,7 +197,7 @@ pub fn run(args: &ReportArgs) -> Result<(), String> {
     page.dominant_table(&rows);
 
     let path = args.out.join("report.html");
-    std::fs::write(&path, page.finish()).map_err(|e| format!("{}: {e}", path.display()))?;
+    super::compare::write_file(&path, &page.finish())?;
     eprintln!("report → {}", path.display());
     Ok(())
 }

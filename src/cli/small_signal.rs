@@ -171,8 +171,7 @@ pub fn run(args: &SmallSignalArgs) -> Result<(), String> {
             .find(|f| f.variant == variant)
             .ok_or("internal: variant not fitted")?;
         voicecoil::report::table::ensure_parent(path)?;
-        std::fs::write(path, preset_fragment(chosen, &data.source))
-            .map_err(|e| format!("{}: cannot write: {e}", path.display()))?;
+        super::compare::write_file(path, &preset_fragment(chosen, &data.source))?;
         println!("\nwrote {} ({})", path.display(), variant.label());
     }
     Ok(())

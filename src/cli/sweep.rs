@@ -139,6 +139,7 @@ pub fn thermal_mode(s: &str) -> Result<ThermalMode, String> {
 
 /// Sweep settings from the common options.
 pub fn settings(common: &CommonArgs) -> Result<SweepSettings, String> {
+    super::sizes::check_analysis(common)?;
     let mut s = SweepSettings::new(common.rate);
     s.min_block_s = common.block_ms * 1e-3;
     s.max_harmonic = common.harmonics.max(2);
@@ -184,6 +185,7 @@ pub fn sweep_points(args: &SweepArgs) -> Result<Vec<Excitation>, String> {
     match &args.two_tone {
         None => {
             let levels = parse_volt_list(args.tone.as_deref().unwrap_or("1V"))?;
+            super::sizes::sweep_points(args.points, levels.len())?;
             let (lo, hi) = parse_hz_range(&args.freq)?;
             for &volts in &levels {
                 for f in sweep::log_space(lo, hi, args.points) {
@@ -205,6 +207,7 @@ pub fn sweep_points(args: &SweepArgs) -> Result<Vec<Excitation>, String> {
             } else {
                 high_levels
             })?;
+            super::sizes::sweep_points(args.points, levels.len())?;
             let value = || -> Result<f64, String> {
                 mode.get(1)
                     .ok_or_else(|| format!("--two-tone {} needs a value", mode[0]))

@@ -9,7 +9,7 @@
 
 use super::distortion_csv::{interpolate_log_f, DistortionCurves};
 use super::report::{html_table, svg_plot, Axes, Series};
-use crate::engine::{render_offline, EngineError, Output, ProcessorConfig};
+use crate::engine::{render_checked, EngineError, Output, ProcessorConfig};
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -71,8 +71,7 @@ fn steady_pressure(
     p.set_outputs(&[Output::Pressure]);
     p.set_strengths(st);
     p.snap_controls();
-    let frames = crate::engine::render_with(&mut p, &v32);
-    let _ = render_offline; // (render_with keeps the output restriction)
+    let frames = render_checked(&mut p, &v32)?;
     Ok(frames[frames.len() - block..]
         .iter()
         .map(|f| f.pressure)

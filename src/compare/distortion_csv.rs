@@ -11,8 +11,10 @@
 //!
 //! Values are stored in dB (relative to the reference of the export, e.g. the
 //! fundamental or the voice tone); percent is converted with `20·log10(p/100)`.
-//! Empty cells are skipped (hidden or unplotted points). Every error names the
-//! file, the line and the column.
+//! Refused, naming the file, the line and the column: a cell that is not a finite number
+//! (`nan`, `inf`), a frequency ≤ 0 Hz, a percentage ≤ 0 % (no dB value). Empty cells are
+//! skipped (hidden or unplotted points) and counted in [`DistortionCurves::dropped`], so the
+//! caller can say how many rows were left out and why.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -67,6 +69,20 @@ pub enum DistortionCsvError {
         /// The unit text.
         text: String,
     },
+    /// A number that cannot be a value of its column (non-finite, frequency ≤ 0, % ≤ 0).
+    #[error("{file}:{line}: column `{column}`: `{text}` {why}")]
+    OutOfRange {
+        /// File.
+        file: String,
+        /// 1-based line.
+        line: usize,
+        /// Column name.
+        column: String,
+        /// The cell.
+        text: String,
+        /// Why it is refused.
+        why: &'static str,
+    },
     /// A row with fewer cells than the header.
     #[error("{file}:{line}: {found} cells, the header has {expected}")]
     ShortRow {
@@ -101,6 +117,8 @@ pub struct DistortionCurves {
     pub points: Vec<DistortionPoint>,
     /// Voltage (V rms) per level label, when the file states it.
     pub level_voltage_v_rms: BTreeMap<String, f64>,
+    /// Data lines (1-based) left out because their frequency or every value was empty.
+    pub dropped: Vec<usize>,
 }
 
 enum Unit {
@@ -119,10 +137,12 @@ fn parse_unit(text: &str) -> Option<Unit> {
     }
 }
 
-fn to_db(v: f64, unit: &Unit) -> f64 {
+/// The value in dB; `None` for a percentage ≤ 0 (it has no dB value).
+fn to_db(v: f64, unit: &Unit) -> Option<f64> {
     match unit {
-        Unit::Db => v,
-        Unit::Percent => 20.0 * (v / 100.0).log10(),
+        Unit::Db => Some(v),
+        Unit::Percent if v > 0.0 => Some(20.0 * (v / 100.0).log10()),
+        Unit::Percent => None,
     }
 }
 
@@ -168,21 +188,50 @@ impl DistortionCurves {
         let comp_col = find(&|c| c == "curve" || c == "component");
         let value_col = find(&|c| c == "value");
         let mut out = DistortionCurves::default();
+        let out_of_range = |cell: &str, line: usize, col: usize, why: &'static str| {
+            DistortionCsvError::OutOfRange {
+                file: file.clone(),
+                line,
+                column: cols[col].clone(),
+                text: cell.trim().to_string(),
+                why,
+            }
+        };
         let number =
             |cell: &str, line: usize, col: usize| -> Result<Option<f64>, DistortionCsvError> {
                 let t = cell.trim();
                 if t.is_empty() {
                     return Ok(None);
                 }
-                t.parse::<f64>()
-                    .map(Some)
+                let v = t
+                    .parse::<f64>()
                     .map_err(|_| DistortionCsvError::BadNumber {
                         file: file.clone(),
                         line,
                         column: cols[col].clone(),
                         text: t.to_string(),
-                    })
+                    })?;
+                if !v.is_finite() {
+                    return Err(out_of_range(cell, line, col, "is not a finite number"));
+                }
+                Ok(Some(v))
             };
+        let frequency = |cell: &str, line: usize| -> Result<Option<f64>, DistortionCsvError> {
+            match number(cell, line, freq)? {
+                Some(f) if f <= 0.0 => Err(out_of_range(
+                    cell,
+                    line,
+                    freq,
+                    "is not a positive frequency (Hz)",
+                )),
+                f => Ok(f),
+            }
+        };
+        let in_db = |v: f64, unit: &Unit, cell: &str, line: usize, col: usize| {
+            to_db(v, unit).ok_or_else(|| {
+                out_of_range(cell, line, col, "is not above 0 % (it has no dB value)")
+            })
+        };
         let mut rows = 0usize;
         match (comp_col, value_col) {
             (Some(cc), Some(vc)) => {
@@ -193,8 +242,9 @@ impl DistortionCurves {
                     let ln = idx + 1;
                     let cells = row_cells(line, ln, cols.len(), &file)?;
                     let (Some(f), Some(v)) =
-                        (number(cells[freq], ln, freq)?, number(cells[vc], ln, vc)?)
+                        (frequency(cells[freq], ln)?, number(cells[vc], ln, vc)?)
                     else {
+                        out.dropped.push(ln);
                         continue;
                     };
                     let unit = match unit_col {
@@ -213,6 +263,14 @@ impl DistortionCurves {
                         .unwrap_or_else(|| default_level.to_string());
                     if let Some(vcol) = volt_col {
                         if let Some(volts) = number(cells[vcol], ln, vcol)? {
+                            if volts <= 0.0 {
+                                return Err(out_of_range(
+                                    cells[vcol],
+                                    ln,
+                                    vcol,
+                                    "is not a positive voltage (V rms)",
+                                ));
+                            }
                             out.level_voltage_v_rms.insert(level.clone(), volts);
                         }
                     }
@@ -220,7 +278,7 @@ impl DistortionCurves {
                         freq_hz: f,
                         level,
                         component: cells[cc].trim().to_string(),
-                        value_db: to_db(v, &unit),
+                        value_db: in_db(v, &unit, cells[vc], ln, vc)?,
                     });
                     rows += 1;
                 }
@@ -248,18 +306,23 @@ impl DistortionCurves {
                 for (idx, line) in lines {
                     let ln = idx + 1;
                     let cells = row_cells(line, ln, cols.len(), &file)?;
-                    let Some(f) = number(cells[freq], ln, freq)? else {
+                    let Some(f) = frequency(cells[freq], ln)? else {
+                        out.dropped.push(ln);
                         continue;
                     };
+                    let before = out.points.len();
                     for (i, name, unit) in &comps {
                         if let Some(v) = number(cells[*i], ln, *i)? {
                             out.points.push(DistortionPoint {
                                 freq_hz: f,
                                 level: default_level.to_string(),
                                 component: name.clone(),
-                                value_db: to_db(v, unit),
+                                value_db: in_db(v, unit, cells[*i], ln, *i)?,
                             });
                         }
+                    }
+                    if out.points.len() == before {
+                        out.dropped.push(ln);
                     }
                     rows += 1;
                 }
@@ -269,6 +332,25 @@ impl DistortionCurves {
             return Err(DistortionCsvError::Empty { file });
         }
         Ok(out)
+    }
+
+    /// "dropped N rows (lines a, b, c…): empty frequency or value", or `None` when none were.
+    pub fn dropped_summary(&self) -> Option<String> {
+        if self.dropped.is_empty() {
+            return None;
+        }
+        let shown: Vec<String> = self
+            .dropped
+            .iter()
+            .take(10)
+            .map(|l| l.to_string())
+            .collect();
+        let more = if self.dropped.len() > 10 { ", …" } else { "" };
+        Some(format!(
+            "dropped {} row(s) with an empty frequency or value (line {}{more})",
+            self.dropped.len(),
+            shown.join(", ")
+        ))
     }
 
     /// Level labels in first-seen order.

@@ -2,10 +2,12 @@
 //!
 //! [`Processor`] is the real-time engine; [`render_offline`] runs it offline with its latency
 //! removed. [`dynamics`] holds the state equations as a pure function, [`integrator`] the RK4
-//! step, [`stability`] the choice of the internal rate, [`oversample`] the anti-alias
+//! step, [`stability`] the choice of the internal rate, [`divergence`] what happens when the
+//! model cannot be integrated, [`oversample`] the anti-alias
 //! filters, [`doppler`] the variable delay of the radiated pressure.
 
 pub mod arith;
+pub mod divergence;
 pub mod doppler;
 pub mod dynamics;
 pub mod integrator;
@@ -18,8 +20,9 @@ pub mod render;
 pub mod smoothing;
 pub mod stability;
 
+pub use divergence::Divergence;
 pub use meters::Meters;
 pub use processor::{
     process_pair, EngineError, Frame, Output, Oversampling, Processor, ProcessorConfig,
 };
-pub use render::{render_offline, render_until, render_with};
+pub use render::{check_drive, render_checked, render_offline, render_until, render_with};

@@ -11,6 +11,7 @@
 //! Lifecycle: [`Processor::new`] allocates; [`Processor::reset`], the setters and
 //! [`Processor::process`] never allocate, lock or panic.
 
+use super::divergence::{self, GiveUp};
 use super::doppler::DelayLine;
 use super::dynamics::{idx, Controls, LaneConsts, Plant, State, N_STATE};
 use super::integrator::rk4_lanes;
@@ -38,7 +39,7 @@ const ABSURD_X_M: f64 = 0.5;
 const ABSURD_I_A: f64 = 1.0e4;
 const ABSURD_T_K: f64 = 1.0e4;
 /// Largest drive voltage passed to the model (V); beyond it the input is clipped.
-const MAX_VOLTS: f64 = 1.0e5;
+pub const MAX_VOLTS: f64 = 1.0e5;
 
 /// How the internal rate is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -82,8 +83,18 @@ impl ProcessorConfig {
 /// Why a processor could not be built.
 #[derive(Clone, Debug, PartialEq)]
 pub enum EngineError {
-    /// The speaker is unphysical.
+    /// The speaker is unphysical (or cannot be integrated: [`divergence::check_integrable`]).
     InvalidSpeaker(Invalid),
+    /// An offline render diverged and gave up ([`super::render_checked`]).
+    Diverged(divergence::Divergence),
+    /// An offline drive sample is non-finite or beyond ±[`MAX_VOLTS`]
+    /// ([`super::render::check_drive`]).
+    InvalidDrive {
+        /// Index of the first such sample.
+        sample: usize,
+        /// Its value (V).
+        volts: f32,
+    },
     /// The configuration is out of range.
     InvalidConfig(String),
 }
@@ -93,6 +104,12 @@ impl fmt::Display for EngineError {
         match self {
             EngineError::InvalidSpeaker(i) => write!(f, "unphysical speaker: {i}"),
             EngineError::InvalidConfig(s) => write!(f, "invalid processor configuration: {s}"),
+            EngineError::Diverged(d) => write!(f, "{d}"),
+            EngineError::InvalidDrive { sample, volts } => write!(
+                f,
+                "drive sample {sample} is {volts:e} V: beyond ±{MAX_VOLTS:e} V, where the \
+                 engine clips its input (or not finite); lower the drive level or its scale"
+            ),
         }
     }
 }
@@ -226,6 +243,8 @@ pub struct Processor {
     /// Fingerprint of the speaker the plant was cooked from: two processors with the same
     /// fingerprint, rate and controls can step as one pair ([`process_pair`]).
     model_key: u64,
+    /// Offline: stop integrating after a number of resets ([`Processor::set_divergence_limit`]).
+    give_up: GiveUp,
 }
 
 /// Whether this CPU supports AVX2 and FMA (x86-64 only; detected once per processor).
@@ -297,6 +316,7 @@ impl Processor {
             Oversampling::Auto => (AUTO_MIN_INTERNAL_RATE_HZ / fs).ceil().max(1.0) as u32,
             Oversampling::Factor(n) => n.max(1),
         };
+        divergence::check_integrable(speaker, rho, fs).map_err(EngineError::InvalidSpeaker)?;
         let factor = stability::required_factor(rho, fs, min_factor) as usize;
         let internal_hz = factor as f64 * fs;
 
@@ -353,6 +373,7 @@ impl Processor {
             latency,
             fused: has_avx2_fma(),
             model_key: model_key(speaker),
+            give_up: GiveUp::never(),
             plant,
         };
         p.recook();
@@ -431,6 +452,7 @@ impl Processor {
     /// Returns to rest: state, filters, delay lines and meters (not the divergence count);
     /// controls jump to their targets. Never allocates.
     pub fn reset(&mut self) {
+        self.give_up.resume();
         self.z = [0.0; N_STATE];
         self.clear_history();
         self.voltage_delay.clear();
@@ -451,6 +473,14 @@ impl Processor {
         self.ring_pos = 0;
         self.temperature_delay.clear();
         self.emitted_state = [0.0; 3];
+    }
+
+    /// Offline renders: after `resets` resets of a divergent state (counted since
+    /// construction) the processor stops integrating and outputs rest (zeros) until
+    /// [`Processor::reset`]; `None` (the default, for real time): reset as often as needed.
+    /// See [`divergence`]. Never allocates.
+    pub fn set_divergence_limit(&mut self, resets: Option<u32>) {
+        self.give_up.set_limit(resets);
     }
 
     /// Restricts the band-limited outputs to `outputs` (the others read 0), which saves their
@@ -491,6 +521,11 @@ impl Processor {
     /// Processes one block: `input[n] × drive gain` volts in, `out[n]` out (the shorter length
     /// counts). Never allocates, locks or panics; outputs are always finite.
     pub fn process(&mut self, input: &[f32], out: &mut [Frame]) {
+        if self.give_up.halted {
+            divergence::silence(input.len(), out);
+            self.meter_state.publish(&self.meters);
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.fused {
             // SAFETY: AVX2 and FMA were detected on this CPU when the processor was built.
@@ -646,13 +681,15 @@ impl Processor {
         };
         if !sane {
             self.z = [0.0; N_STATE];
-            self.clear_history();
+            self.meter_state.divergences = self.meter_state.divergences.saturating_add(1);
+            if self.give_up.after_reset(self.meter_state.divergences) {
+                self.clear_history();
+            }
             self.phase = if self.phase == 0 {
                 self.factor - 1
             } else {
                 self.phase - 1
             };
-            self.meter_state.divergences = self.meter_state.divergences.saturating_add(1);
             *emitted = [0.0; DECIMATED_CHANNELS];
             self.emitted_state = [0.0; 3];
         }
@@ -663,6 +700,8 @@ impl Processor {
     /// model, rate and build, and controls in lock step (equal now, and moving the same way).
     pub fn can_pair(&self, other: &Processor) -> bool {
         self.model_key == other.model_key
+            && !self.give_up.halted
+            && !other.give_up.halted
             && self.factor == other.factor
             && self.step_s == other.step_s
             && self.fused == other.fused

@@ -1,11 +1,16 @@
 //! Offline rendering: the same [`Processor`] the audio thread runs, with its latency removed
 //! so that output sample `n` is the state at the instant of input sample `n`.
 
-use super::processor::{EngineError, Frame, Processor, ProcessorConfig};
+use super::divergence::{Divergence, OFFLINE_RESET_LIMIT};
+use super::processor::{EngineError, Frame, Processor, ProcessorConfig, MAX_VOLTS};
 use crate::model::{Speaker, Strengths};
 
+/// Host samples per `process` call of an offline render (and per `stop` question).
+const CHUNK: usize = 4096;
+
 /// Renders `volts` (the terminal voltage, V, one value per host sample) through `speaker` with
-/// fixed `strengths`, compensating the processor's latency. Allocates.
+/// fixed `strengths`, compensating the processor's latency. Allocates. A render that diverges
+/// is an error ([`render_checked`]).
 pub fn render_offline(
     speaker: &Speaker,
     config: &ProcessorConfig,
@@ -15,7 +20,49 @@ pub fn render_offline(
     let mut p = Processor::new(speaker, config)?;
     p.set_strengths(strengths);
     p.snap_controls();
-    Ok(render_with(&mut p, volts))
+    render_checked(&mut p, volts)
+}
+
+/// Refuses a drive the engine would not take as it is: a non-finite sample (the engine would
+/// read 0 V) or one beyond ±[`MAX_VOLTS`] (the engine would clip it):
+/// [`EngineError::InvalidDrive`] with the first such sample.
+pub fn check_drive(volts: &[f32]) -> Result<(), EngineError> {
+    match volts
+        .iter()
+        .position(|v| v.is_nan() || f64::from(v.abs()) > MAX_VOLTS)
+    {
+        None => Ok(()),
+        Some(sample) => Err(EngineError::InvalidDrive {
+            sample,
+            volts: volts[sample],
+        }),
+    }
+}
+
+/// Like [`render_with`], but the drive is checked first ([`check_drive`]) and a divergence
+/// is an error: the processor gives up after
+/// [`OFFLINE_RESET_LIMIT`] resets ([`Processor::set_divergence_limit`], set here), the render
+/// stops after the first block of [`CHUNK`] samples with a reset, and the error says in which
+/// interval of the drive the first reset lies. Allocates the output.
+pub fn render_checked(p: &mut Processor, volts: &[f32]) -> Result<Vec<Frame>, EngineError> {
+    check_drive(volts)?;
+    p.set_divergence_limit(Some(OFFLINE_RESET_LIMIT));
+    let before = p.meters().divergence_count();
+    let mut blocks = 0usize;
+    let frames = render_until(p, volts, |p| {
+        blocks += 1;
+        p.meters().divergence_count() > before
+    });
+    frames.ok_or_else(|| {
+        let latency = p.latency_samples();
+        let fs = p.sample_rate_hz();
+        let at = |samples: usize| samples.saturating_sub(latency).min(volts.len()) as f64 / fs;
+        EngineError::Diverged(Divergence {
+            resets: p.meters().divergence_count() - before,
+            from_s: at((blocks - 1) * CHUNK),
+            to_s: at(blocks * CHUNK),
+        })
+    })
 }
 
 /// Renders `volts` through an existing processor (its controls as they are, drive gain
@@ -35,7 +82,6 @@ pub fn render_until(
     let latency = p.latency_samples();
     let total = volts.len() + latency;
     let mut out = vec![Frame::default(); total];
-    const CHUNK: usize = 4096;
     let mut input = [0.0f32; CHUNK];
     let mut start = 0;
     while start < total {

@@ -116,12 +116,23 @@ fn resample_linear(x: &[f32], from_hz: f64, to_hz: f64) -> Vec<f32> {
         .collect()
 }
 
+/// Longest stimulus `play` renders (s): it is rendered into memory before playing.
+const MAX_STIMULUS_S: f64 = 3600.0;
+
 /// The input (in input units) and the initial drive, decoded at `rate_hz`.
 fn decode_input(a: &PlayArgs, rate_hz: f64) -> Result<(Vec<f32>, f64), String> {
     match (&a.stimulus, &a.input) {
         (Some(text), None) => {
             let stim = Stimulus::parse(text).map_err(|e| format!("--stimulus: {e}"))?;
+            stim.check(rate_hz)
+                .map_err(|e| format!("--stimulus: {e}"))?;
             let seconds = a.seconds.unwrap_or(10.0);
+            if !(seconds.is_finite() && seconds > 0.0 && seconds <= MAX_STIMULUS_S) {
+                return Err(format!(
+                    "--seconds: {seconds} is outside (0, {MAX_STIMULUS_S}] s (the stimulus is \
+                     rendered into memory first)"
+                ));
+            }
             let n = a
                 .frames
                 .unwrap_or((seconds * rate_hz).round() as usize)

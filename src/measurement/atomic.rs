@@ -40,7 +40,10 @@ fn fail(path: &Path, reason: impl ToString) -> AtomicWriteError {
 pub fn check_target(path: &Path) -> Result<(), AtomicWriteError> {
     let text = path.as_os_str().to_string_lossy();
     if text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) {
-        return Err(fail(path, "the path ends in a separator: name a file, not a folder"));
+        return Err(fail(
+            path,
+            "the path ends in a separator: name a file, not a folder",
+        ));
     }
     if path.is_dir() {
         return Err(fail(path, "this is a folder: name a file"));
@@ -68,7 +71,8 @@ impl Staged {
             Some(d) if !d.as_os_str().is_empty() => d,
             _ => Path::new("."),
         };
-        std::fs::create_dir_all(dir).map_err(|e| fail(target, format!("{}: {e}", dir.display())))?;
+        std::fs::create_dir_all(dir)
+            .map_err(|e| fail(target, format!("{}: {e}", dir.display())))?;
         let name = target
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -83,9 +87,12 @@ impl Staged {
         };
         #[cfg(unix)]
         builder.permissions(perms);
-        let file = builder
-            .tempfile_in(dir)
-            .map_err(|e| fail(target, format!("cannot create a temporary file in {}: {e}", dir.display())))?;
+        let file = builder.tempfile_in(dir).map_err(|e| {
+            fail(
+                target,
+                format!("cannot create a temporary file in {}: {e}", dir.display()),
+            )
+        })?;
         Ok(Staged {
             target: target.to_path_buf(),
             out: BufWriter::new(file),
@@ -100,7 +107,10 @@ impl Staged {
     /// Flushes and syncs the temporary file (the step that meets a full disk).
     fn finish(self) -> Result<(NamedTempFile, PathBuf), AtomicWriteError> {
         let target = self.target;
-        let file = self.out.into_inner().map_err(|e| fail(&target, e.error()))?;
+        let file = self
+            .out
+            .into_inner()
+            .map_err(|e| fail(&target, e.error()))?;
         file.as_file().sync_all().map_err(|e| fail(&target, e))?;
         Ok((file, target))
     }

@@ -2,13 +2,16 @@
 
 use std::collections::HashMap;
 use std::fs;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
+use super::atomic::{commit_all, Staged};
 use super::error::{BundleError, Problem};
 use super::manifest::{ManifestDoc, SetupDoc, SignalDoc};
 use super::quantity::{Quantity, Unit};
 use super::wav::{read_wav, write_float_wav, WavData};
 use super::{ENCLOSURES, FORMAT};
+use crate::model::MAX_MIC_DISTANCE_M;
 
 /// The `[setup]` of a bundle; every field optional.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -250,7 +253,10 @@ impl Bundle {
 
     /// Writes the manifest to `manifest_path` and all signals as one multi-channel 32-bit float
     /// WAV beside it, named `<stem>.wav` (channel = signal order, unit SI, scale 1). Creates
-    /// the parent directory if needed; overwrites existing files. Validates first.
+    /// the parent directory if needed; validates first. Atomic ([`super::atomic`]): both
+    /// files are written beside their targets and renamed into place only when both are
+    /// complete, so a failed write leaves an older bundle intact. A manifest path that is a
+    /// folder (or ends in `/`) is refused.
     pub fn write(&self, manifest_path: impl AsRef<Path>) -> Result<(), BundleError> {
         let manifest = manifest_path.as_ref();
         self.validate(manifest)?;
@@ -286,12 +292,13 @@ impl Bundle {
                 ));
             }
         }
-        if let Some(parent) = manifest.parent().filter(|p| !p.as_os_str().is_empty()) {
-            fs::create_dir_all(parent)
-                .map_err(|e| fail("manifest", manifest, Problem::Write(e.to_string())))?;
-        }
+        let stage = |path: &Path| {
+            Staged::create(path).map_err(|e| fail("manifest", path, Problem::Write(e.reason)))
+        };
+        let mut toml_file = stage(manifest)?;
+        let mut wav = stage(&wav_path)?;
         let channels: Vec<&[f64]> = self.signals.iter().map(|s| s.data.as_slice()).collect();
-        write_float_wav(&wav_path, self.sample_rate_hz, &channels)
+        write_float_wav(&mut wav, self.sample_rate_hz, &channels)
             .map_err(|e| fail("signal", &wav_path, Problem::Write(e)))?;
         let doc = ManifestDoc {
             format: FORMAT.to_string(),
@@ -319,8 +326,14 @@ impl Bundle {
         let text = doc
             .to_toml()
             .map_err(|e| fail("manifest", manifest, Problem::Write(e)))?;
-        fs::write(manifest, text)
-            .map_err(|e| fail("manifest", manifest, Problem::Write(e.to_string())))
+        toml_file
+            .write_all(text.as_bytes())
+            .map_err(|e| fail("manifest", manifest, Problem::Write(e.to_string())))?;
+        // WAV first, manifest last: both are complete on disk before either is renamed.
+        commit_all([wav, toml_file]).map_err(|e| {
+            let file = e.path.clone();
+            fail("manifest", &file, Problem::Write(e.reason))
+        })
     }
 }
 
@@ -356,8 +369,9 @@ fn check_setup(setup: &Setup) -> Result<(), (String, Problem)> {
         }
     }
     if let Some(r) = setup.mic_distance_m {
-        if !(r.is_finite() && r > 0.0) {
-            let why = "must be finite and positive";
+        if !(r.is_finite() && r > 0.0 && r <= MAX_MIC_DISTANCE_M) {
+            let why =
+                "must be above 0 and at most 20 m (MAX_MIC_DISTANCE_M: it sizes a delay line)";
             return Err((
                 "setup.mic_distance_m".into(),
                 Problem::OutOfRange {

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use hound::{SampleFormat, WavReader, WavSpec, WavWriter};
 
+use super::atomic::Staged;
 use super::error::{Problem, WavWriteError};
 
 /// A whole WAV file, samples normalised (integers to [-1, 1), floats as stored), interleaved.
@@ -77,9 +78,10 @@ pub(crate) fn read_wav(path: &Path) -> Result<WavData, Problem> {
     })
 }
 
-/// Writes `channels` (all the same length) as one interleaved 32-bit float WAV.
+/// Writes `channels` (all the same length) as one interleaved 32-bit float WAV into a staged
+/// file (the caller commits it).
 pub(crate) fn write_float_wav(
-    path: &Path,
+    out: &mut Staged,
     sample_rate_hz: u32,
     channels: &[&[f64]],
 ) -> Result<(), String> {
@@ -90,7 +92,7 @@ pub(crate) fn write_float_wav(
         sample_format: SampleFormat::Float,
     };
     let frames = channels.first().map_or(0, |c| c.len());
-    let mut writer = WavWriter::create(path, spec).map_err(|e| e.to_string())?;
+    let mut writer = WavWriter::new(out, spec).map_err(|e| e.to_string())?;
     for n in 0..frames {
         for c in channels {
             writer
@@ -109,7 +111,8 @@ const LISTENING_PEAK: f32 = 0.891_250_9; // 10^(-1/20)
 /// `samples` are in any unit (volts, pascals); with `peak_normalise` they are scaled so that
 /// the largest magnitude is -1 dBFS (silence stays silence), otherwise written as given (float
 /// WAV keeps values beyond ±1). Returns the gain applied (1.0 when not normalising).
-/// Refuses non-finite samples and a zero sample rate. Allocates; not for the audio thread.
+/// Refuses non-finite samples and a zero sample rate. Written atomically (a failed write
+/// leaves an older file intact, [`super::atomic`]). Allocates; not for the audio thread.
 pub fn write_wav_mono(
     path: impl AsRef<Path>,
     samples: &[f32],
@@ -142,12 +145,14 @@ pub fn write_wav_mono(
         bits_per_sample: 32,
         sample_format: SampleFormat::Float,
     };
-    let mut writer = WavWriter::create(path, spec).map_err(|e| fail(e.to_string()))?;
+    let mut staged = Staged::create(path).map_err(|e| fail(e.reason))?;
+    let mut writer = WavWriter::new(&mut staged, spec).map_err(|e| fail(e.to_string()))?;
     for &s in samples {
         writer
             .write_sample(s * gain)
             .map_err(|e| fail(e.to_string()))?;
     }
     writer.finalize().map_err(|e| fail(e.to_string()))?;
+    staged.commit().map_err(|e| fail(e.reason))?;
     Ok(gain)
 }

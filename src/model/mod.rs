@@ -10,5 +10,5 @@ pub use effects::{Effect, Strengths, EFFECT_COUNT};
 pub use preset::PresetError;
 pub use speaker::{
     Chamber, Creep, CreepElement, Enclosure, Invalid, Port, Speaker, Thermal, AIR_DENSITY_KG_M3,
-    GAMMA_AIR, SPEED_OF_SOUND_M_S, STATIC_PRESSURE_PA,
+    GAMMA_AIR, MAX_MIC_DISTANCE_M, PLAUSIBLE_RANGES, SPEED_OF_SOUND_M_S, STATIC_PRESSURE_PA,
 };

@@ -448,8 +448,78 @@ fn build(ctx: &Ctx, f: PresetFile) -> Result<Speaker, PresetError> {
         apply_design(ctx, &mut spk, design)?;
     }
     spk.validate()
-        .map_err(|inv| ctx.err(&inv.field, inv.reason))?;
+        .map_err(|inv| ctx.err(&preset_key(&f, &inv.field), inv.reason))?;
     Ok(spk)
+}
+
+/// The preset key behind a [`Speaker::validate`] field (`mms` → `driver.mms_g` when the
+/// preset gave `mms_g`), so that an error names what the user wrote.
+fn preset_key(f: &PresetFile, field: &str) -> String {
+    let d = &f.driver;
+    let first = |options: &[(&str, bool)]| {
+        options
+            .iter()
+            .find(|o| o.1)
+            .or(options.first())
+            .map_or(field.to_string(), |o| o.0.to_string())
+    };
+    // A curve: its section(s) and its [driver] rest-value keys. A curve's shape (`kms`) is
+    // named by the section first, its rest value (`kms(0)`) by the [driver] key first (a
+    // relative curve takes it from there).
+    let (sections, rest_keys) = match field.trim_end_matches("(0)") {
+        "bl" => (
+            vec![("bl", f.bl.is_some())],
+            vec![("driver.bl_n_per_a", d.bl_n_per_a.is_some())],
+        ),
+        "kms" => (
+            vec![("kms", f.kms.is_some()), ("cms", f.cms.is_some())],
+            vec![
+                ("driver.cms_mm_per_n", d.cms_mm_per_n.is_some()),
+                ("driver.cms_m_per_n", d.cms_m_per_n.is_some()),
+                ("driver.kms_n_per_mm", d.kms_n_per_mm.is_some()),
+                ("driver.kms_n_per_m", d.kms_n_per_m.is_some()),
+            ],
+        ),
+        "le" => (
+            vec![("le", f.le.is_some())],
+            vec![
+                ("driver.le_mh", d.le_mh.is_some()),
+                ("driver.le_h", d.le_h.is_some()),
+            ],
+        ),
+        _ => (vec![], vec![]),
+    };
+    if !sections.is_empty() {
+        return if field.ends_with("(0)") {
+            first(&[rest_keys, sections].concat())
+        } else {
+            first(&[sections, rest_keys].concat())
+        };
+    }
+    match field {
+        "re" => "driver.re_ohm".into(),
+        "mms" => first(&[
+            ("driver.mms_g", d.mms_g.is_some()),
+            ("driver.mms_kg", d.mms_kg.is_some()),
+        ]),
+        "rms" => first(&[
+            ("driver.rms_kg_per_s", d.rms_kg_per_s.is_some()),
+            ("driver.qms", d.qms.is_some()),
+        ]),
+        "sd" => first(&[
+            ("driver.sd_cm2", d.sd_cm2.is_some()),
+            ("driver.sd_m2", d.sd_m2.is_some()),
+        ]),
+        "thermal.r_tv" => "thermal.r_tv_k_per_w".into(),
+        "thermal.c_tv" => "thermal.c_tv_j_per_k".into(),
+        "thermal.r_tm" => "thermal.r_tm_k_per_w".into(),
+        "thermal.c_tm" => "thermal.c_tm_j_per_k".into(),
+        "thermal.alpha" => "thermal.alpha_per_k".into(),
+        "mic_distance_m" => "radiation.mic_distance_m".into(),
+        "ambient_c" => "driver.ambient_c".into(),
+        "xmax" => "driver.xmax_mm".into(),
+        other => other.to_string(),
+    }
 }
 
 fn apply_design(ctx: &Ctx, spk: &mut Speaker, d: &DesignSection) -> Result<(), PresetError> {
@@ -545,11 +615,20 @@ fn curve(
                 return Err(ctx.err(&field("range"), "must be [lo, hi] with lo < hi"));
             }
             // value = Σ c_k (x/x_factor)^k · value_factor, x in m.
-            let coeffs = poly
+            let coeffs: Vec<f64> = poly
                 .iter()
                 .enumerate()
                 .map(|(k, c)| c * value_factor / x_factor.powi(k as i32))
                 .collect();
+            if let Some(k) = coeffs.iter().position(|c| !c.is_finite()) {
+                return Err(ctx.err(
+                    &field("poly"),
+                    format!(
+                        "coefficient {k} ({:e}) overflows when converted to SI units",
+                        poly[k]
+                    ),
+                ));
+            }
             Curve::polynomial(coeffs, (range[0] * x_factor, range[1] * x_factor))
         }
         (None, Some(xs), Some(vs)) => {
@@ -560,6 +639,15 @@ fn curve(
                 ));
             }
             Curve::check_table(xs, vs).map_err(|r| ctx.err(&field("x"), r))?;
+            if let Some(k) = vs.iter().position(|v| !(v * value_factor).is_finite()) {
+                return Err(ctx.err(
+                    &field("values"),
+                    format!(
+                        "value {k} ({:e}) overflows when converted to SI units",
+                        vs[k]
+                    ),
+                ));
+            }
             Curve::table(
                 xs.iter().map(|x| x * x_factor).collect(),
                 vs.iter().map(|v| v * value_factor).collect(),
@@ -572,17 +660,29 @@ fn curve(
             ))
         }
     };
-    if !relative {
-        if let Some(rest) = rest_si {
-            let r = c.rest();
-            if (r - rest).abs() > 0.02 * rest.abs() {
-                return Err(ctx.err(
-                    name,
-                    format!(
-                        "curve gives {r:.5e} at x = 0 but [driver] says {rest:.5e} (SI): they must agree within 2 %"
-                    ),
-                ));
-            }
+    if relative {
+        let at_zero = c.rest() / value_factor;
+        let is_one = (at_zero - 1.0).abs() <= 0.02;
+        if !is_one {
+            return Err(ctx.err(
+                name,
+                format!(
+                    "a relative curve is P(x)/P(0), so it must be 1 at x = 0 (within 2 %); \
+                     this one is {at_zero:.5} there, which would make the rest value \
+                     {:.5e} instead of the [driver] value {value_factor:.5e} (SI)",
+                    at_zero * value_factor
+                ),
+            ));
+        }
+    } else if let Some(rest) = rest_si {
+        let r = c.rest();
+        if (r - rest).abs() > 0.02 * rest.abs() {
+            return Err(ctx.err(
+                name,
+                format!(
+                    "curve gives {r:.5e} at x = 0 but [driver] says {rest:.5e} (SI): they must agree within 2 %"
+                ),
+            ));
         }
     }
     Ok(Some(c))
@@ -617,6 +717,16 @@ fn current_curve(
     let at0 = raw.value(0.0);
     if !(at0.is_finite() && at0 > 0.0) {
         return Err(ctx.err("le_current.values", "L(0 A) must be above zero"));
+    }
+    let is_one = (at0 - 1.0).abs() <= 0.02;
+    if spec.unit.is_none() && !is_one {
+        return Err(ctx.err(
+            "le_current.values",
+            format!(
+                "a relative curve is L(i)/L(0), so it must be 1 at 0 A (within 2 %); this one \
+                 is {at0:.5} there"
+            ),
+        ));
     }
     Ok(Curve::table(
         spec.i_a.clone(),

@@ -16,6 +16,30 @@ pub const GAMMA_AIR: f64 = 1.4;
 /// Temperature coefficient of copper resistance (1/K), model.md.
 pub const ALPHA_COPPER_PER_K: f64 = 0.00393;
 
+/// Largest microphone distance accepted (m): it sizes the engine's propagation-delay line
+/// (`r/c` times the internal rate: at most 15 M samples, 120 MB, at 256 × 1 MHz).
+pub const MAX_MIC_DISTANCE_M: f64 = 20.0;
+
+/// The plausible range of each rest parameter that [`Speaker::validate`] enforces, SI:
+/// `(field, lowest, highest, unit)`. Wide enough for everything from a micro speaker to a
+/// 21-inch subwoofer; values outside (e.g. `mms_g = 1e-300`, `le_h = 1e-300`,
+/// `alpha_per_k = 1e300`) are typing or unit errors that also make the model unintegrable.
+pub const PLAUSIBLE_RANGES: [(&str, f64, f64, &str); 13] = [
+    ("re", 1e-3, 1e4, "Ω"),
+    ("mms", 1e-6, 100.0, "kg"),
+    ("rms", 0.0, 1e5, "kg/s"),
+    ("sd", 1e-6, 10.0, "m²"),
+    ("bl(0)", 1e-3, 1e3, "N/A"),
+    ("kms(0)", 1e-2, 1e9, "N/m"),
+    ("le(0)", 1e-8, 10.0, "H"),
+    ("thermal.r_tv", 1e-4, 1e4, "K/W"),
+    ("thermal.c_tv", 1e-6, 1e7, "J/K"),
+    ("thermal.r_tm", 1e-4, 1e4, "K/W"),
+    ("thermal.c_tm", 1e-6, 1e7, "J/K"),
+    ("thermal.alpha", 0.0, 0.1, "1/K"),
+    ("mic_distance_m", 1e-3, MAX_MIC_DISTANCE_M, "m"),
+];
+
 /// Two-node thermal circuit of the paper's Fig. 2.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Thermal {
@@ -270,8 +294,65 @@ impl Speaker {
     }
 
     /// Checks that the model is physical: finite, positive masses, compliances, resistances,
-    /// and positive Bl(x), Kms(x), Le(x), L2(x), R2(x) over each curve's stated range.
+    /// and positive Bl(x), Kms(x), Le(x), L2(x), R2(x) over each curve's stated range; rest
+    /// values within [`PLAUSIBLE_RANGES`]; ambient temperature finite and above absolute zero;
+    /// a stated Xmax finite and positive.
     pub fn validate(&self) -> Result<(), Invalid> {
+        self.validate_signs()?;
+        self.validate_ranges()
+    }
+
+    /// The rest values within [`PLAUSIBLE_RANGES`], ambient temperature and Xmax.
+    fn validate_ranges(&self) -> Result<(), Invalid> {
+        let t = &self.thermal;
+        let values = [
+            self.re_ohm,
+            self.mms_kg,
+            self.rms_kg_per_s,
+            self.sd_m2,
+            self.bl.rest(),
+            self.kms.rest(),
+            self.le.rest(),
+            t.r_tv_k_per_w,
+            t.c_tv_j_per_k,
+            t.r_tm_k_per_w,
+            t.c_tm_j_per_k,
+            t.alpha_per_k,
+            self.mic_distance_m,
+        ];
+        for ((field, lo, hi, unit), v) in PLAUSIBLE_RANGES.iter().zip(values) {
+            if !(v >= *lo && v <= *hi) {
+                return Err(Invalid {
+                    field: field.to_string(),
+                    reason: format!(
+                        "{v:e} {unit} is outside the plausible range {lo} … {hi} {unit} \
+                         (a unit or typing error?)"
+                    ),
+                });
+            }
+        }
+        if !(self.ambient_c.is_finite() && self.ambient_c > -273.15 && self.ambient_c < 1000.0) {
+            return Err(Invalid {
+                field: "ambient_c".into(),
+                reason: format!(
+                    "must be finite, above absolute zero (-273.15 °C) and below 1000 °C, is {}",
+                    self.ambient_c
+                ),
+            });
+        }
+        if let Some(x) = self.xmax_m {
+            if !(x.is_finite() && x > 0.0 && x <= 1.0) {
+                return Err(Invalid {
+                    field: "xmax".into(),
+                    reason: format!("must be above 0 and at most 1000 mm, is {} mm", x * 1e3),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Signs and finiteness of every parameter and curve.
+    fn validate_signs(&self) -> Result<(), Invalid> {
         let bad = |field: &str, reason: String| Invalid {
             field: field.to_string(),
             reason,

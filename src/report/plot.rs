@@ -341,9 +341,9 @@ pub fn render_svg(spec: &PlotSpec, series: &[Series]) -> Result<String, PlotErro
 pub fn write_plot(stem: &Path, spec: &PlotSpec, series: &[Series]) -> Result<String, PlotError> {
     let svg = render_svg(spec, series)?;
     let svg_path = stem.with_extension("svg");
-    std::fs::write(&svg_path, &svg).map_err(|source| PlotError::Io {
+    crate::measurement::atomic::write(&svg_path, &svg).map_err(|e| PlotError::Io {
         path: svg_path.display().to_string(),
-        source,
+        source: std::io::Error::other(e.reason),
     })?;
     let png_path = stem.with_extension("png");
     {

@@ -4,6 +4,7 @@ use std::io::Write;
 use std::path::Path;
 
 use crate::analysis::sweep::{Row, SweepTable};
+use crate::measurement::atomic::{self, Staged};
 
 /// Column header of the CSV files.
 pub const CSV_HEADER: &str =
@@ -44,24 +45,24 @@ fn io_err(path: &Path, e: std::io::Error) -> String {
     format!("{}: {e}", path.display())
 }
 
-/// Writes the rows of `table` as CSV to `path`.
+/// Writes the rows of `table` as CSV to `path` (atomically: an older file stays intact if
+/// the write fails).
 pub fn write_csv(table: &SweepTable, path: &Path) -> Result<(), String> {
-    let file = std::fs::File::create(path).map_err(|e| io_err(path, e))?;
-    let mut w = std::io::BufWriter::new(file);
+    let mut w = Staged::create(path).map_err(|e| e.to_string())?;
     writeln!(w, "{CSV_HEADER}").map_err(|e| io_err(path, e))?;
     for r in &table.rows {
         writeln!(w, "{}", csv_line(r)).map_err(|e| io_err(path, e))?;
     }
-    w.flush().map_err(|e| io_err(path, e))
+    w.commit().map_err(|e| e.to_string())
 }
 
 /// Writes `{ "meta": meta, "outcomes": […], "rows": […] }` to `path` (non-finite numbers
-/// become `null`).
+/// become `null`), atomically.
 pub fn write_json(table: &SweepTable, meta: &serde_json::Value, path: &Path) -> Result<(), String> {
     let doc = serde_json::json!({ "meta": meta, "outcomes": table.outcomes, "rows": table.rows });
     let text =
         serde_json::to_string_pretty(&doc).map_err(|e| format!("{}: {e}", path.display()))?;
-    std::fs::write(path, text).map_err(|e| io_err(path, e))
+    atomic::write(path, text).map_err(|e| e.to_string())
 }
 
 /// Creates the parent folder of `path` if needed.

@@ -167,6 +167,45 @@ impl Stimulus {
         Ok(Stimulus { signal, fade_in_s })
     }
 
+    /// Refuses what would not be the asked-for signal at `sample_rate_hz`: a tone at or above
+    /// the Nyquist frequency (it would alias), a pink band reaching Nyquist (it would be cut,
+    /// or silence), a peak beyond the engine's clipping level [`MAX_DRIVE_VOLTS`].
+    pub fn check(&self, sample_rate_hz: f64) -> Result<(), String> {
+        let nyquist = sample_rate_hz / 2.0;
+        let below = |what: &str, f: f64| {
+            if f < nyquist {
+                Ok(())
+            } else {
+                Err(format!(
+                    "{what} {f} Hz is at or above the Nyquist frequency {nyquist} Hz of the \
+                     {sample_rate_hz} Hz sample rate (it would alias): raise --sample-rate"
+                ))
+            }
+        };
+        let peak_v = match &self.signal {
+            Signal::Sine { freq_hz, peak_v } => {
+                below("the tone", *freq_hz)?;
+                *peak_v
+            }
+            Signal::TwoTone {
+                f1_hz,
+                u1_v,
+                f2_hz,
+                u2_v,
+            } => {
+                below("the first tone", *f1_hz)?;
+                below("the second tone", *f2_hz)?;
+                u1_v + u2_v
+            }
+            Signal::Pink { hi_hz, .. } => {
+                below("the pink band's upper edge", *hi_hz)?;
+                0.0
+            }
+            Signal::Silence => 0.0,
+        };
+        check_peak(peak_v)
+    }
+
     /// `n` samples at `sample_rate_hz` (V). Allocates.
     pub fn render(&self, sample_rate_hz: f64, n: usize) -> Vec<f32> {
         let t = |k: usize| k as f64 / sample_rate_hz;
@@ -197,6 +236,21 @@ impl Stimulus {
             *v *= 0.5 - 0.5 * (PI * k as f64 / fade as f64).cos();
         }
         out.into_iter().map(|v| v as f32).collect()
+    }
+}
+
+/// Largest drive voltage the engine passes to the model (V); it clips beyond
+/// ([`crate::engine::processor::MAX_VOLTS`]).
+pub const MAX_DRIVE_VOLTS: f64 = crate::engine::processor::MAX_VOLTS;
+
+fn check_peak(peak_v: f64) -> Result<(), String> {
+    if peak_v.is_finite() && peak_v <= MAX_DRIVE_VOLTS {
+        Ok(())
+    } else {
+        Err(format!(
+            "the drive peaks at {peak_v:e} V, beyond the {MAX_DRIVE_VOLTS:e} V at which the \
+             engine clips its input"
+        ))
     }
 }
 
