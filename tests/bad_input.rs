@@ -14,7 +14,7 @@ mod common;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 use voicecoil::compare::distortion_csv::{DistortionCsvError, DistortionCurves};
-use voicecoil::engine::{render_offline, EngineError, ProcessorConfig};
+use voicecoil::engine::{render_offline, EngineError, Processor, ProcessorConfig};
 use voicecoil::measurement::{Bundle, Quantity};
 use voicecoil::model::{Speaker, Strengths};
 
@@ -106,6 +106,22 @@ fn unintegrable_presets_are_refused_at_load_naming_the_parameter() {
         assert_eq!(e.file, "bad.toml");
         assert!(e.reason.contains("plausible range"), "{e}");
     }
+}
+
+#[test]
+fn a_model_too_fast_for_rk4_at_the_rate_is_refused_naming_the_parameter() {
+    // Re/Le = 3 Ω / 10 nH = 3e8 /s: beyond RK4 at 256 × 48 kHz (2.5e7 /s), within 256 × 1 MHz.
+    let mut s = common::preset("tweeter");
+    s.le = voicecoil::model::Curve::constant(1e-8);
+    match Processor::new(&s, &ProcessorConfig::new(48_000.0)) {
+        Err(EngineError::InvalidSpeaker(i)) => {
+            assert_eq!(i.field, "le", "{i}");
+            assert!(i.reason.contains("cannot be integrated"), "{i}");
+        }
+        Err(e) => panic!("{e}"),
+        Ok(_) => panic!("10 nH at 48 kHz accepted"),
+    }
+    assert!(Processor::new(&s, &ProcessorConfig::new(1_000_000.0)).is_ok());
 }
 
 #[test]

@@ -94,35 +94,32 @@ pub(crate) fn silence(input_len: usize, out: &mut [Frame]) {
 }
 
 /// Refuses a model that RK4 cannot integrate stably at `sample_rate_hz` even with
-/// [`MAX_FACTOR`] times oversampling: its largest eigenvalue magnitude `rho_per_s` (1/s,
-/// from [`super::stability::max_eigenvalue_per_s`]) must satisfy
-/// `rho / (MAX_FACTOR · fs) ≤ MAX_H_RHO`. The error names the parameter whose own time
-/// constant is fastest ([`fastest_parameter`]).
-pub fn check_integrable(
-    speaker: &Speaker,
-    rho_per_s: f64,
-    sample_rate_hz: f64,
-) -> Result<(), Invalid> {
+/// [`MAX_FACTOR`] times oversampling: the fastest of its simple at-rest rates
+/// ([`fastest_parameter`], 1/s) must satisfy `rate / (MAX_FACTOR · fs) ≤ MAX_H_RHO`. The
+/// at-rest rates, not the engine's worst case over the curves' range
+/// ([`super::stability::max_eigenvalue_per_s`]): that one may exceed the limit at currents
+/// and displacements a signal never reaches (a steep L(i) at ±10 A), where the guard is the
+/// right answer. The error names the parameter.
+pub fn check_integrable(speaker: &Speaker, sample_rate_hz: f64) -> Result<(), Invalid> {
     let limit_per_s = MAX_H_RHO * f64::from(MAX_FACTOR) * sample_rate_hz;
-    if rho_per_s.is_finite() && rho_per_s <= limit_per_s {
+    let (field, rate) = fastest_parameter(speaker);
+    if rate <= limit_per_s {
         return Ok(());
     }
-    let (field, rate) = fastest_parameter(speaker);
     Err(Invalid {
         field: field.to_string(),
         reason: format!(
-            "the model cannot be integrated: its fastest mode ({rho_per_s:.3e} /s; this \
-             parameter alone gives {rate:.3e} /s) exceeds what RK4 follows at \
-             {MAX_FACTOR} × {sample_rate_hz} Hz ({limit_per_s:.3e} /s)"
+            "the model cannot be integrated: this parameter gives a mode of {rate:.3e} /s, \
+             beyond what RK4 follows at {MAX_FACTOR} × {sample_rate_hz} Hz \
+             ({limit_per_s:.3e} /s)"
         ),
     })
 }
 
 /// The parameter with the fastest own mode (1/s), by the simple rates of each part of the
-/// model at rest: electrical `(Re + R2)/Le` and `R2/L2`, mechanical `√(Kms/Mms)` and
-/// `Rms/Mms`, thermal `1/(R_TV·C_TV)` and `1/(R_TM·C_TM)`, the coil resistance's temperature
-/// rise `α·100 K·Re/Le`, creep `K/R`, the box air spring `√(Sd²ρc²/(V·Mms))`, the mic line
-/// `c/r`. Used to name the culprit in [`check_integrable`]; non-finite rates rank first.
+/// model at rest: electrical `(Re·(1 + α·100 K) + R2)/Le` (the coil 100 K hot) and `R2/L2`,
+/// mechanical `√(Kms/Mms)` and `Rms/Mms`, thermal `1/(R_TV·C_TV)` and `1/(R_TM·C_TM)`, creep
+/// `K/R`, the box air spring `√(Sd²ρc²/(V·Mms))`. A NaN rate ranks first.
 pub fn fastest_parameter(s: &Speaker) -> (&'static str, f64) {
     let le = s.le.rest();
     let t = &s.thermal;
@@ -135,12 +132,19 @@ pub fn fastest_parameter(s: &Speaker) -> (&'static str, f64) {
         ),
         ("thermal.c_tv", 1.0 / (t.r_tv_k_per_w * t.c_tv_j_per_k)),
         ("thermal.c_tm", 1.0 / (t.r_tm_k_per_w * t.c_tm_j_per_k)),
-        ("thermal.alpha", t.alpha_per_k * 100.0 * s.re_ohm / le),
-        ("mic_distance_m", SPEED_OF_SOUND_M_S / s.mic_distance_m),
     ];
-    // Re and Le share one rate: name Re only when Le is ordinary (≥ 1 µH).
-    let electrical = (s.re_ohm + s.r2.rest()) / le;
-    rates.push((if le >= 1e-6 { "re" } else { "le" }, electrical));
+    // Re, α and Le share one rate: name Le when it is tiny (< 1 µH), α when the hot coil
+    // has over ten times Re, else Re.
+    let hot = 1.0 + t.alpha_per_k * 100.0;
+    let electrical = (s.re_ohm * hot + s.r2.rest()) / le;
+    let culprit = if le < 1e-6 {
+        "le"
+    } else if hot > 10.0 {
+        "thermal.alpha"
+    } else {
+        "re"
+    };
+    rates.push((culprit, electrical));
     if s.has_l2r2() {
         rates.push(("l2", s.r2.rest() / s.l2.rest()));
     }

@@ -316,7 +316,7 @@ impl Processor {
             Oversampling::Auto => (AUTO_MIN_INTERNAL_RATE_HZ / fs).ceil().max(1.0) as u32,
             Oversampling::Factor(n) => n.max(1),
         };
-        divergence::check_integrable(speaker, rho, fs).map_err(EngineError::InvalidSpeaker)?;
+        divergence::check_integrable(speaker, fs).map_err(EngineError::InvalidSpeaker)?;
         let factor = stability::required_factor(rho, fs, min_factor) as usize;
         let internal_hz = factor as f64 * fs;
 
