@@ -6,8 +6,8 @@
 //! validates and builds a processor or is refused by it with an error).
 //!
 //! `cargo test --test fuzz_parsers` runs a bounded number of cases per target (a few
-//! seconds); a longer run: `VOICECOIL_FUZZ_CASES=200000 cargo test --release --test
-//! fuzz_parsers` (documented in `docs/bad-input.md`).
+//! seconds); a longer run: `VOICECOIL_FUZZ_CASES=50000 cargo test --test fuzz_parsers`
+//! (documented in `docs/bad-input.md`).
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
