@@ -195,9 +195,13 @@ impl Summary {
 /// Runs `render`.
 pub fn run(a: &RenderArgs) -> Result<(), String> {
     let (speaker, strengths) = a.speaker.load()?;
+    voicecoil::measurement::atomic::check_target(&a.out).map_err(|e| format!("--out: {e}"))?;
     let stimulus = match (&a.stimulus, &a.input) {
         (Some(text), None) => {
             let stim = Stimulus::parse(text).map_err(|e| format!("--stimulus: {e}"))?;
+            super::sizes::sample_rate("--sample-rate", f64::from(a.sample_rate))?;
+            stim.check(f64::from(a.sample_rate))
+                .map_err(|e| format!("--stimulus: {e}"))?;
             if !(a.seconds.is_finite() && a.seconds > 0.0 && a.seconds <= 3600.0) {
                 return Err(format!(
                     "--seconds must be within (0, 3600], is {}",
@@ -226,6 +230,8 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
     let mut p = Processor::new(&speaker, &cfg).map_err(|e| e.to_string())?;
     p.set_strengths(strengths);
     p.snap_controls();
+    // Offline: give up after a bounded number of divergence resets and say so (exit status).
+    p.set_divergence_limit(Some(voicecoil::engine::divergence::OFFLINE_RESET_LIMIT));
     let factor = p.oversampling_factor();
     let (mut drive, what) = match (stimulus, wav) {
         (Some(stimulus), _) => {
@@ -282,7 +288,8 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         };
         let mut w = ListeningWavWriter::create(&a.out, rate, true).map_err(|e| e.to_string())?;
         let mut block = Vec::new();
-        render_stream(&mut p, source, |_, frames: &[Frame]| {
+        render_stream(&mut p, source, |p, frames: &[Frame]| {
+            diverged(p)?;
             summary.observe(frames);
             block.clear();
             block.extend(frames.iter().map(|f| pick(f) as f32));
@@ -304,7 +311,8 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
             &FRAME_QUANTITIES,
         )
         .map_err(|e| e.to_string())?;
-        render_stream(&mut p, source, |_, frames: &[Frame]| {
+        render_stream(&mut p, source, |p, frames: &[Frame]| {
+            diverged(p)?;
             summary.observe(frames);
             frames
                 .iter()
@@ -322,4 +330,16 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         println!("wrote {} (+ WAV beside it)", a.out.display());
     }
     Ok(())
+}
+
+/// An error once the processor has had to reset a diverging state: the render stops (the
+/// output is not committed, an older file stays as it was) and the exit status says so.
+fn diverged(p: &voicecoil::engine::Processor) -> Result<(), String> {
+    match p.meters().divergence_count() {
+        0 => Ok(()),
+        n => Err(format!(
+            "the model diverged ({n} resets to rest): it cannot be integrated with this drive \
+             (a parameter or the drive level is unphysical); nothing was written"
+        )),
+    }
 }
