@@ -65,6 +65,10 @@ pub const START_RAMP_MS: f64 = 5.0;
 /// slowest pole (a lower-resonance driver or a vented box settles more slowly).
 pub const LINEAR_SETTLE_MS: f64 = 100.0;
 
+/// Output samples smaller than this in magnitude are written as 0 (−600 dB FS): a silent
+/// tail never hands the host denormal samples (f32 denormals start at 1.2e-38).
+pub const OUTPUT_FLOOR: f64 = 1e-30;
+
 /// The engine output a signal needs.
 pub fn engine_output(signal: OutputSignal) -> Output {
     match signal {
@@ -426,7 +430,13 @@ impl ChannelEngine {
                 y_main
             };
             let out = y * f64::from(gain[k]);
-            chunk[k] = if out.is_finite() { out as f32 } else { 0.0 };
+            // Non-finite → 0; below OUTPUT_FLOOR (−600 dB FS, never audible) → 0, so that
+            // a decaying output never hands the host denormals.
+            chunk[k] = if out.is_finite() && out.abs() >= OUTPUT_FLOOR {
+                out as f32
+            } else {
+                0.0
+            };
         }
     }
 

@@ -3,9 +3,10 @@
 //!
 //! Parameters and their frozen ids: see [`params`]. Real-time contract of `process`: no
 //! allocation, no lock, finite output whatever the automation. The `Processor`s (they
-//! allocate) are built in `activate` for the current driver, enclosure and quality, and on
-//! the plugin's builder thread when one of those changes while playing; [`swap`] hands them
-//! to the audio thread and crossfades.
+//! allocate) are built in `activate` for the current driver, enclosure and quality, and when
+//! one of those changes while playing: on the plugin's builder thread in real time, on the
+//! audio thread when the host renders offline; [`swap`] hands them to the audio thread and
+//! crossfades at a sample that depends only on the automation (see [`swap::SwapTiming`]).
 
 pub mod channel;
 pub mod editor;
@@ -22,7 +23,7 @@ use meters::UiMeters;
 use nice_plug::prelude::*;
 use params::{Quality, VoicecoilParams};
 use std::sync::Arc;
-use swap::{build_engine_set, BuildRequest, Builder, EngineKey, EngineSlot, Mailbox};
+use swap::{build_engine_set, BuildRequest, Builder, EngineKey, EngineSlot, Mailbox, SwapTiming};
 use voicecoil::engine::ProcessorConfig;
 use voicecoil::model::{Effect, Strengths};
 
@@ -79,7 +80,7 @@ impl Default for Voicecoil {
         let mailbox = Arc::new(Mailbox::default());
         Voicecoil {
             params: Arc::new(VoicecoilParams::default()),
-            meters: Arc::new(UiMeters::default()),
+            meters: meters::new_registered(),
             slot: EngineSlot::new(mailbox.clone()),
             mailbox,
             builder: None,
@@ -158,6 +159,10 @@ impl Plugin for Voicecoil {
                 }
             }
         }
+        let timing = SwapTiming::new(
+            buffer_config.process_mode == ProcessMode::Offline,
+            f64::from(buffer_config.sample_rate),
+        );
         let keep = self
             .slot
             .current()
@@ -177,8 +182,10 @@ impl Plugin for Voicecoil {
                     return false;
                 }
             };
-            self.slot.install(set);
+            self.slot.install(set, timing);
             self.gain_buf = vec![1.0; key.max_block.max(1)];
+        } else {
+            self.slot.set_timing(timing);
         }
         let latency = self.slot.current().map_or(0, |c| c.latency_samples);
         context.set_latency_samples(latency);
@@ -236,8 +243,11 @@ impl Plugin for Voicecoil {
             context.set_latency_samples(latency);
         }
         if let Some(set) = self.slot.current() {
-            self.meters
-                .publish(set.channels.iter().map(|c| c.meters()), set.xmax_mm);
+            self.meters.publish(
+                set.channels.iter().map(|c| c.meters()),
+                set.xmax_mm,
+                self.slot.late_swaps(),
+            );
         }
         ProcessStatus::Normal
     }

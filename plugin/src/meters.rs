@@ -3,6 +3,7 @@
 
 use atomic_float::AtomicF32;
 use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use std::sync::{Arc, Mutex, Weak};
 use voicecoil::engine::Meters;
 
 /// The editor's view of the engine (the worst channel of the active driver).
@@ -22,11 +23,42 @@ pub struct UiMeters {
     pub divergence_count: AtomicU32,
     /// The active preset's stated Xmax (mm), NaN if it states none.
     pub xmax_mm: AtomicF32,
+    /// Real-time engine swaps whose set the builder thread delivered after the swap was due
+    /// (landed later than `swap::SWAP_DELAY_MS` after their change; 0 = every swap landed at
+    /// its deterministic sample). Since activation.
+    pub late_swaps: AtomicU32,
+}
+
+/// The meters of every instance alive in this process (weak: an instance owns its meters).
+/// Only the main thread touches it (instance creation, inspection), never the audio thread.
+static LIVE: Mutex<Vec<Weak<UiMeters>>> = Mutex::new(Vec::new());
+
+/// New meters, registered for [`live_meters`]. Main thread (allocates, locks).
+pub fn new_registered() -> Arc<UiMeters> {
+    let m = Arc::new(UiMeters::default());
+    if let Ok(mut live) = LIVE.lock() {
+        live.retain(|w| w.strong_count() > 0);
+        live.push(Arc::downgrade(&m));
+    }
+    m
+}
+
+/// The meters of the instances alive in this process, oldest first: for a host that links
+/// the plugin crate (the in-process host tests read them). Main thread.
+pub fn live_meters() -> Vec<Arc<UiMeters>> {
+    LIVE.lock()
+        .map(|live| live.iter().filter_map(Weak::upgrade).collect())
+        .unwrap_or_default()
 }
 
 impl UiMeters {
     /// Publishes the worst of `channels`' engine meters. Never allocates.
-    pub fn publish<'a>(&self, channels: impl Iterator<Item = &'a Meters>, xmax_mm: f32) {
+    pub fn publish<'a>(
+        &self,
+        channels: impl Iterator<Item = &'a Meters>,
+        xmax_mm: f32,
+        late_swaps: u32,
+    ) {
         let (mut peak, mut dc, mut temp, mut rms) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         let (mut oor, mut div) = (false, 0u32);
         for m in channels {
@@ -47,5 +79,6 @@ impl UiMeters {
         self.out_of_range.store(oor, r);
         self.divergence_count.store(div, r);
         self.xmax_mm.store(xmax_mm, r);
+        self.late_swaps.store(late_swaps, r);
     }
 }

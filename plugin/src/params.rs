@@ -15,9 +15,10 @@
 //! | `enclosure` | acoustic load ([`EnclosureChoice`]: `preset`, `infinite_baffle`, `sealed`, `vented`); switched while playing like `quality` | enum |
 //!
 //! `preset`, `quality` and `enclosure` rebuild the engine: the new `Processor`s are built on
-//! nice-plug's background thread, handed to the audio thread through a lock-free queue and
-//! crossfaded in over [`crate::swap::SWAP_FADE_MS`]; the old ones are dropped off the audio
-//! thread.
+//! the plugin's builder thread (on the audio thread when the host renders offline), handed to
+//! the audio thread through a lock-free queue and crossfaded in over
+//! [`crate::swap::SWAP_FADE_MS`] from a sample fixed by the automation alone
+//! ([`crate::swap::SwapTiming`]); the old ones are dropped off the audio thread.
 
 use crate::presets::PresetChoice;
 use nice_plug::prelude::*;
@@ -192,30 +193,41 @@ pub struct VoicecoilParams {
     pub enclosure: EnumParam<EnclosureChoice>,
 }
 
+/// Continuous parameters have no step size: a host's value is applied as sent (to f32) and
+/// reads back as sent; nice-plug would otherwise snap it to the step (a drive of CLAP value
+/// 0.3 became 0.91 V instead of 0.90919 V, read back as 0.300075). The display rounds.
+fn shown_with(param: FloatParam, decimals: usize) -> FloatParam {
+    param.with_value_to_string(formatters::v2s_f32_rounded(decimals))
+}
+
 fn strength(effect: Effect) -> FloatParam {
-    FloatParam::new(
-        effect.label(),
-        1.0,
-        FloatRange::Linear { min: 0.0, max: 1.0 },
+    shown_with(
+        FloatParam::new(
+            effect.label(),
+            1.0,
+            FloatRange::Linear { min: 0.0, max: 1.0 },
+        ),
+        2,
     )
-    .with_step_size(0.01)
 }
 
 impl Default for VoicecoilParams {
     fn default() -> Self {
         VoicecoilParams {
             preset: EnumParam::new("Driver", PresetChoice::DriverB),
-            drive_v: FloatParam::new(
-                "Drive",
-                8.0,
-                FloatRange::Skewed {
-                    min: 0.1,
-                    max: 100.0,
-                    factor: FloatRange::skew_factor(-2.0),
-                },
+            drive_v: shown_with(
+                FloatParam::new(
+                    "Drive",
+                    8.0,
+                    FloatRange::Skewed {
+                        min: 0.1,
+                        max: 100.0,
+                        factor: FloatRange::skew_factor(-2.0),
+                    },
+                ),
+                2,
             )
-            .with_unit(" V")
-            .with_step_size(0.01),
+            .with_unit(" V"),
             s_bl: strength(Effect::Bl),
             s_kms: strength(Effect::Kms),
             s_le: strength(Effect::Le),
@@ -228,28 +240,32 @@ impl Default for VoicecoilParams {
             s_thermal: strength(Effect::Heating),
             s_creep: strength(Effect::Creep),
             s_le_i: strength(Effect::LeCurrent),
-            shift_mm: FloatParam::new(
-                "Coil shift",
-                0.0,
-                FloatRange::Linear {
-                    min: -10.0,
-                    max: 10.0,
-                },
+            shift_mm: shown_with(
+                FloatParam::new(
+                    "Coil shift",
+                    0.0,
+                    FloatRange::Linear {
+                        min: -10.0,
+                        max: 10.0,
+                    },
+                ),
+                2,
             )
-            .with_unit(" mm")
-            .with_step_size(0.01),
+            .with_unit(" mm"),
             signal: EnumParam::new("Output signal", OutputSignal::Pressure),
             dist_only: BoolParam::new("Distortion only", false),
-            out_gain_db: FloatParam::new(
-                "Output gain",
-                0.0,
-                FloatRange::Linear {
-                    min: -60.0,
-                    max: 40.0,
-                },
+            out_gain_db: shown_with(
+                FloatParam::new(
+                    "Output gain",
+                    0.0,
+                    FloatRange::Linear {
+                        min: -60.0,
+                        max: 40.0,
+                    },
+                ),
+                1,
             )
             .with_unit(" dB")
-            .with_step_size(0.1)
             .with_smoother(SmoothingStyle::Linear(20.0)),
             level_match: BoolParam::new("Level match", false),
             quality: EnumParam::new("Oversampling", Quality::Auto).non_automatable(),

@@ -3,6 +3,12 @@
 //! a lock-free queue, crossfaded in over [`SWAP_FADE_MS`], and the old set is handed back
 //! through a second queue to be dropped off the audio thread.
 //!
+//! Determinism: the crossfade starts at a sample fixed by the automation alone, not by when
+//! the builder thread finishes ([`SwapTiming`]): offline at the change's sample (the set is
+//! built on the audio thread), in real time [`SWAP_DELAY_MS`] after the change, provided the
+//! builder delivered by then. A change during a running crossfade starts at its end. The
+//! block is split at that sample, so the result does not depend on the host's block sizes.
+//!
 //! Threads: [`build_engine_set`] and [`Mailbox::collect`] run on the plugin's own [`Builder`]
 //! thread; [`EngineSlot`] lives on the audio thread. The queues are crossbeam's `ArrayQueue`
 //! (bounded, lock-free, no allocation on push/pop). The builder polls them every
@@ -114,8 +120,15 @@ impl Mailbox {
     }
 
     /// Builder thread: serves every pending request, then drops what was handed back.
+    /// Only the newest request is built: the audio thread accepts nothing older.
     pub fn serve(&self) {
+        let mut newest: Option<BuildRequest> = None;
         while let Some(r) = self.requests.pop() {
+            if newest.is_none_or(|n| r.generation > n.generation) {
+                newest = Some(r);
+            }
+        }
+        if let Some(r) = newest {
             match build_engine_set(r.key, r.generation, r.controls, r.mode) {
                 Ok(set) => self.deliver(Box::new(set)),
                 Err(e) => nice_plug::nice_error!("voicecoil: cannot build the engine: {e}"),
@@ -148,6 +161,41 @@ impl Mailbox {
     }
 }
 
+/// Real time: the delay from a change of driver, enclosure or quality to the start of its
+/// crossfade (ms). The builder thread has this long, less the host's buffering, to build the
+/// new set; when it makes it, the swap lands exactly this long after the change, so two
+/// renders of the same automation are bit-identical (see [`SwapTiming`]).
+pub const SWAP_DELAY_MS: f64 = 50.0;
+
+/// When the engine set a change asks for is swapped in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SwapTiming {
+    /// The host renders offline (CLAP `render` extension set to offline, VST3 `kOffline`):
+    /// the set is built on the audio thread (allocating, which offline rendering allows) and
+    /// its crossfade starts at the sample of the change, or at the end of a crossfade still
+    /// running then. Always deterministic.
+    Offline,
+    /// Real time: the set is built on the builder thread and its crossfade starts exactly
+    /// `delay_samples` after the change (or at the end of a crossfade still running then)
+    /// when it was delivered by then: deterministic. A set delivered later starts at the
+    /// first block after its delivery (counted by [`EngineSlot::late_swaps`]).
+    Realtime { delay_samples: usize },
+}
+
+impl SwapTiming {
+    /// The timing for a host that renders offline (`offline`) or in real time at
+    /// `sample_rate_hz` (delay [`SWAP_DELAY_MS`]).
+    pub fn new(offline: bool, sample_rate_hz: f64) -> SwapTiming {
+        if offline {
+            SwapTiming::Offline
+        } else {
+            SwapTiming::Realtime {
+                delay_samples: (SWAP_DELAY_MS * 1e-3 * sample_rate_hz).round() as usize,
+            }
+        }
+    }
+}
+
 /// What the audio thread must tell the host or the background thread after a block.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SlotEvents {
@@ -155,16 +203,17 @@ pub struct SlotEvents {
     pub latency_changed: Option<u32>,
     /// Sets were handed back: run [`Mailbox::collect`] in the background.
     pub collect: bool,
-    /// A new set must be built for this key and generation.
+    /// A new set must be built for this key and generation (real time only).
     pub build: Option<(EngineKey, u64)>,
 }
 
 /// The audio thread's engines: the current set and, during a swap, the one fading out.
 pub struct EngineSlot {
     mailbox: Arc<Mailbox>,
+    timing: SwapTiming,
     current: Option<Box<EngineSet>>,
     fading_out: Option<Box<EngineSet>>,
-    /// A set that arrived during a fade, waiting for it to end.
+    /// A delivered set, waiting for its swap to be due.
     waiting: Option<Box<EngineSet>>,
     /// A set the retired queue had no room for; retried every block.
     unretired: Option<Box<EngineSet>>,
@@ -174,11 +223,17 @@ pub struct EngineSlot {
     start_len: usize,
     /// The key and generation last requested.
     requested: Option<(EngineKey, u64)>,
+    /// [`EngineSlot::clock`] when the pending request was made.
+    requested_at: u64,
+    /// Host samples processed since [`EngineSlot::install`].
+    clock: u64,
     /// Samples processed since the request that has not arrived yet (a lost request, e.g. a
     /// full task queue, is repeated after [`REQUEST_RETRY_S`]).
     waiting_samples: usize,
     /// The largest generation ever issued (generations are never reused).
     last_generation: u64,
+    /// Real-time sets delivered after their swap was due (since the activation).
+    late_swaps: u32,
     /// Input copy and old-set output per channel during a fade.
     scratch: Vec<Vec<f32>>,
 }
@@ -188,6 +243,7 @@ impl EngineSlot {
     pub fn new(mailbox: Arc<Mailbox>) -> EngineSlot {
         EngineSlot {
             mailbox,
+            timing: SwapTiming::Offline,
             current: None,
             fading_out: None,
             waiting: None,
@@ -196,21 +252,29 @@ impl EngineSlot {
             fade_len: 1,
             start_len: 1,
             requested: None,
+            requested_at: 0,
+            clock: 0,
             waiting_samples: 0,
             last_generation: 0,
+            late_swaps: 0,
             scratch: Vec::new(),
         }
     }
 
-    /// Main thread (activation): installs `set` at once, dropping everything else here.
-    /// Allocates the crossfade buffers.
-    pub fn install(&mut self, set: EngineSet) {
+    /// Main thread (activation): installs `set` at once with the swap `timing` of this
+    /// activation, dropping everything else here. Allocates the crossfade buffers.
+    pub fn install(&mut self, set: EngineSet, timing: SwapTiming) {
         self.fading_out = None;
         self.waiting = None;
         self.unretired = None;
         self.mailbox.clear();
         let key = set.key;
+        self.timing = timing;
         self.requested = Some((key, set.generation));
+        self.requested_at = 0;
+        self.clock = 0;
+        self.waiting_samples = 0;
+        self.late_swaps = 0;
         self.last_generation = self.last_generation.max(set.generation);
         self.fade_len =
             ((SWAP_FADE_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
@@ -218,6 +282,18 @@ impl EngineSlot {
             ((START_RAMP_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
         self.scratch = vec![vec![0.0; key.max_block.max(1)]; key.channels];
         self.current = Some(Box::new(set));
+    }
+
+    /// Main thread (re-activation keeping the current set): the swap timing of this
+    /// activation.
+    pub fn set_timing(&mut self, timing: SwapTiming) {
+        self.timing = timing;
+        self.late_swaps = 0;
+    }
+
+    /// The swap timing.
+    pub fn timing(&self) -> SwapTiming {
+        self.timing
     }
 
     /// The current set.
@@ -245,7 +321,19 @@ impl EngineSlot {
         self.last_generation + 1
     }
 
+    /// Real-time swaps whose set was delivered after the swap was due (those landed later
+    /// than [`SWAP_DELAY_MS`] after their change, at a sample that depends on scheduling).
+    pub fn late_swaps(&self) -> u32 {
+        self.late_swaps
+    }
+
+    /// Hands `set` back to be dropped off the audio thread (offline: dropped here); returns
+    /// it if the queue is full.
     fn retire(&mut self, set: Box<EngineSet>, events: &mut SlotEvents) -> Option<Box<EngineSet>> {
+        if self.timing == SwapTiming::Offline {
+            drop(set);
+            return None;
+        }
         match self.mailbox.retired.push(set) {
             Ok(()) => {
                 events.collect = true;
@@ -255,9 +343,68 @@ impl EngineSlot {
         }
     }
 
+    /// The clock sample at which the pending swap is due, if a swap is pending and (real
+    /// time) its set has been delivered.
+    fn swap_due(&self) -> Option<u64> {
+        let (_, generation) = self.requested?;
+        if self.current.as_ref().map(|c| c.generation) == Some(generation) {
+            return None;
+        }
+        match self.timing {
+            SwapTiming::Offline => Some(self.requested_at),
+            SwapTiming::Realtime { delay_samples } => self
+                .waiting
+                .as_ref()
+                .filter(|w| w.generation == generation)
+                .map(|_| self.requested_at + delay_samples as u64),
+        }
+    }
+
+    /// Starts the pending swap if it is due now and no crossfade runs. Offline, builds the
+    /// set here (allocating).
+    fn start_due_swap(&mut self, controls: &Controls, mode: OutputMode, events: &mut SlotEvents) {
+        if self.fading_out.is_some() || self.unretired.is_some() {
+            return;
+        }
+        if !self.swap_due().is_some_and(|due| due <= self.clock) {
+            return;
+        }
+        let mut new = match (self.timing, self.requested) {
+            (SwapTiming::Offline, Some((key, generation))) => {
+                match build_engine_set(key, generation, *controls, mode) {
+                    Ok(set) => Box::new(set),
+                    Err(e) => {
+                        nice_plug::nice_error!("voicecoil: cannot build the engine: {e}");
+                        // Keep the current set until the parameters ask for another.
+                        let current = self.current.as_ref().map(|c| c.generation);
+                        if let Some(generation) = current {
+                            self.requested = Some((key, generation));
+                        }
+                        return;
+                    }
+                }
+            }
+            _ => match self.waiting.take() {
+                Some(set) => set,
+                None => return,
+            },
+        };
+        for ch in &mut new.channels {
+            ch.reset(controls);
+            ch.snap_mode(mode);
+        }
+        let old_latency = self.current.as_ref().map(|c| c.latency_samples);
+        if old_latency != Some(new.latency_samples) {
+            events.latency_changed = Some(new.latency_samples);
+        }
+        self.fading_out = self.current.replace(new);
+        self.fade_pos = 0;
+    }
+
     /// Processes one block in place (`io[ch]`, all of length ≤ the announced maximum) with
-    /// the engine set for `want` (requesting a build when `want` changed), crossfading when a
-    /// new set arrives. Never allocates, locks or drops a set.
+    /// the engine set for `want` (requesting a build when `want` changed), crossfading to a
+    /// new set at the sample [`SwapTiming`] gives (the block is split there). Never
+    /// allocates, locks or drops a set in real time.
     pub fn process(
         &mut self,
         io: &mut [&mut [f32]],
@@ -274,7 +421,8 @@ impl EngineSlot {
         // 2. Ask for the set `want` needs.
         let n = io.first().map_or(0, |c| c.len());
         let satisfied = self.current.as_ref().map(|c| c.generation) == self.requested.map(|r| r.1);
-        if satisfied || self.waiting.is_some() {
+        let realtime = self.timing != SwapTiming::Offline;
+        if satisfied || self.waiting.is_some() || !realtime {
             self.waiting_samples = 0;
         } else {
             self.waiting_samples += n;
@@ -296,11 +444,14 @@ impl EngineSlot {
             } else {
                 self.last_generation += 1;
                 self.requested = Some((want, self.last_generation));
-                events.build = Some((want, self.last_generation));
+                self.requested_at = self.clock;
+                if realtime {
+                    events.build = Some((want, self.last_generation));
+                }
             }
             self.waiting_samples = 0;
         }
-        // 3. Take delivered sets: the newest requested one waits for the running fade to end.
+        // 3. Take delivered sets: the one of the pending request waits for its swap.
         while self.unretired.is_none() {
             let Some(set) = self.mailbox.ready.pop() else {
                 break;
@@ -309,6 +460,11 @@ impl EngineSlot {
                 && set.key.channels == io.len()
                 && set.key.max_block <= self.scratch.first().map_or(0, |s| s.len());
             if fresh {
+                if let SwapTiming::Realtime { delay_samples } = self.timing {
+                    if self.clock > self.requested_at + delay_samples as u64 {
+                        self.late_swaps = self.late_swaps.saturating_add(1);
+                    }
+                }
                 if let Some(old) = self.waiting.replace(set) {
                     self.unretired = self.retire(old, &mut events);
                 }
@@ -328,27 +484,47 @@ impl EngineSlot {
                 self.unretired = self.retire(set, &mut events);
             }
         }
-        let ready_to_swap = self
-            .waiting
-            .as_ref()
-            .is_some_and(|w| Some(w.generation) == requested_generation);
-        if ready_to_swap && self.fading_out.is_none() && self.unretired.is_none() {
-            if let Some(mut new) = self.waiting.take() {
-                for ch in &mut new.channels {
-                    ch.reset(controls);
-                    ch.snap_mode(mode);
+        // 4. Run, in segments that end where a swap is due or a crossfade ends.
+        let mut pos = 0;
+        while pos < n {
+            self.start_due_swap(controls, mode, &mut events);
+            let mut end = n;
+            if let Some(due) = self.swap_due() {
+                if due > self.clock {
+                    end = end.min(pos + usize::try_from(due - self.clock).unwrap_or(n));
                 }
-                let old_latency = self.current.as_ref().map(|c| c.latency_samples);
-                if old_latency != Some(new.latency_samples) {
-                    events.latency_changed = Some(new.latency_samples);
+            }
+            let fade_left = self.fade_len.saturating_sub(self.fade_pos);
+            if self.fading_out.is_some() && fade_left > 0 {
+                end = end.min(pos + fade_left);
+            }
+            self.run(io, &gain[pos..end], pos..end, controls, mode);
+            self.clock += (end - pos) as u64;
+            pos = end;
+            if self.fading_out.is_some()
+                && self.fade_pos >= self.fade_len
+                && self.unretired.is_none()
+            {
+                if let Some(old) = self.fading_out.take() {
+                    self.unretired = self.retire(old, &mut events);
                 }
-                self.fading_out = self.current.replace(new);
-                self.fade_pos = 0;
             }
         }
-        // 4. Run.
+        events
+    }
+
+    /// Runs the samples `r` of every channel of `io` through the current set (crossfading
+    /// from the old one during a swap).
+    fn run(
+        &mut self,
+        io: &mut [&mut [f32]],
+        gain: &[f32],
+        r: std::ops::Range<usize>,
+        controls: &Controls,
+        mode: OutputMode,
+    ) {
         let Some(cur) = self.current.as_deref_mut() else {
-            return events;
+            return;
         };
         match self.fading_out.as_deref_mut() {
             None => {
@@ -357,15 +533,18 @@ impl EngineSlot {
                 }
                 if let ([a, b], [io_a, io_b]) = (&mut cur.channels[..], &mut io[..]) {
                     // Stereo: both speakers step as one pair (the same result, less CPU).
+                    let (io_a, io_b) = (&mut io_a[r.clone()], &mut io_b[r]);
                     ChannelEngine::process_pair(a, b, io_a, io_b, gain, mode);
                 } else {
                     for (ch, buf) in cur.channels.iter_mut().zip(io.iter_mut()) {
-                        ch.process(buf, gain, mode);
+                        ch.process(&mut buf[r.clone()], gain, mode);
                     }
                 }
             }
             Some(old) => {
+                let n = r.len();
                 for ((k, buf), old_buf) in io.iter_mut().enumerate().zip(self.scratch.iter_mut()) {
+                    let buf = &mut buf[r.clone()];
                     let old_buf = &mut old_buf[..n];
                     old_buf.copy_from_slice(buf);
                     old.channels[k].apply(controls);
@@ -387,14 +566,8 @@ impl EngineSlot {
                     }
                 }
                 self.fade_pos += n;
-                if self.fade_pos >= self.fade_len && self.unretired.is_none() {
-                    if let Some(old) = self.fading_out.take() {
-                        self.unretired = self.retire(old, &mut events);
-                    }
-                }
             }
         }
-        events
     }
 }
 

@@ -132,14 +132,8 @@ fn toggling_each_effect_is_click_free_and_converges_to_the_effect_off() {
 #[test]
 fn random_automation_never_produces_nan_or_fails() {
     require_bundle!();
-    // Small deterministic generator (xorshift64*), so failures reproduce.
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = move || {
-        state ^= state >> 12;
-        state ^= state << 25;
-        state ^= state >> 27;
-        state.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    };
+    let mut rng = common::automation::Rng::new(0x9E37_79B9_7F4A_7C15);
+    let mut next = move || rng.next_u64();
     let ids: Vec<&str> = FROZEN_IDS.to_vec();
     let host = Host::load();
     let maxes: Vec<f64> = ids

@@ -7,46 +7,9 @@
 //! (The engine's own no-allocation test covers `Processor`; the nice-plug wrapper is covered
 //! by nice-plug's `assert_process_allocs` feature in its debug builds.)
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+mod common;
+use common::alloc::{counts, set_counting, Counting};
 use std::sync::Arc;
-
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-static DEALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(|c| c.get()).unwrap_or(false)
-}
-
-fn set_counting(on: bool) {
-    COUNTING.with(|c| c.set(on));
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.alloc(l) }
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        if counting() {
-            DEALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.dealloc(p, l) }
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if counting() {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.realloc(p, l, n) }
-    }
-}
 
 #[global_allocator]
 static GLOBAL: Counting = Counting;
@@ -57,7 +20,7 @@ use voicecoil_plugin::meters::UiMeters;
 use voicecoil_plugin::params::{EnclosureChoice, OutputSignal, Quality};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
-use voicecoil_plugin::swap::{build_engine_set, EngineKey, EngineSlot, Mailbox};
+use voicecoil_plugin::swap::{build_engine_set, EngineKey, EngineSlot, Mailbox, SwapTiming};
 
 #[test]
 fn the_per_block_path_never_allocates() {
@@ -120,14 +83,10 @@ fn the_per_block_path_never_allocates() {
             ch.process(&mut io[..block], &gain[..block], modes[(step / 3) % 3]);
             assert!(io[..block].iter().all(|x| x.is_finite()));
         }
-        meters.publish(bank[preset].iter().map(|c| c.meters()), 8.0);
+        meters.publish(bank[preset].iter().map(|c| c.meters()), 8.0, 0);
     }
     set_counting(false);
-    assert_eq!(
-        ALLOCS.load(Ordering::SeqCst),
-        0,
-        "allocations on the per-block path"
-    );
+    assert_eq!(counts().0, 0, "allocations on the per-block path");
 }
 
 /// The audio-thread side of an engine swap: requests, hand-over, the 20 ms crossfade and the
@@ -160,7 +119,10 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         channels: 2,
         max_block: 256,
     };
-    slot.install(build_engine_set(key0, 1, c, mode(0)).unwrap());
+    slot.install(
+        build_engine_set(key0, 1, c, mode(0)).unwrap(),
+        SwapTiming::new(false, 48_000.0),
+    );
     let wants = [
         key0,
         EngineKey {
@@ -223,14 +185,7 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
             assert_eq!(slot.current().unwrap().key, want);
         }
     }
-    assert_eq!(
-        (
-            ALLOCS.load(Ordering::SeqCst),
-            DEALLOCS.load(Ordering::SeqCst)
-        ),
-        (0, 0),
-        "allocations / frees on the audio thread"
-    );
+    assert_eq!(counts(), (0, 0), "allocations / frees on the audio thread");
     assert!(swaps >= 9, "only {swaps} swaps");
     // Eco (Factor(1)) has one sample more latency: two changes per cycle through it.
     assert!(latency_changes >= 2, "latency never changed");

@@ -5,6 +5,8 @@
 
 #![allow(dead_code)]
 
+pub mod alloc;
+pub mod automation;
 pub mod bundle;
 pub mod reference;
 pub mod signals;
@@ -109,6 +111,8 @@ pub struct ParamDesc {
     pub min: f64,
     pub max: f64,
     pub default: f64,
+    /// Stepped (enum, bool): CLAP values are indices.
+    pub stepped: bool,
 }
 
 /// A loaded plugin instance, not yet activated.
@@ -129,6 +133,24 @@ impl Host {
         // SAFETY: loading a dynamic library runs its initialisers; this is our own plugin.
         let entry = unsafe { PluginEntry::load(&path) }
             .unwrap_or_else(|e| panic!("{}: cannot load CLAP entry: {e:?}", path.display()));
+        Host::from_entry(entry)
+    }
+
+    /// The plugin compiled into the test binary itself, through its CLAP entry
+    /// (`voicecoil_plugin::clap_entry`, the same nice-plug wrapper as the bundle's): needs no
+    /// bundle, and the test's global allocator sees every allocation the wrapper and the
+    /// plugin make.
+    pub fn load_in_process() -> Host {
+        // SAFETY: the entry is this crate's own nice-plug entry, a `'static` of the same
+        // clap-sys type; the path is only reported to the plugin.
+        let entry = unsafe {
+            PluginEntry::load_from_raw(&voicecoil_plugin::clap_entry, c"in-process.clap")
+        }
+        .expect("in-process CLAP entry");
+        Host::from_entry(entry)
+    }
+
+    fn from_entry(entry: PluginEntry) -> Host {
         let factory = entry.get_plugin_factory().expect("plugin factory");
         let ids: Vec<CString> = factory
             .plugin_descriptors()
@@ -168,6 +190,9 @@ impl Host {
                 min: info.min_value,
                 max: info.max_value,
                 default: info.default_value,
+                stepped: info
+                    .flags
+                    .contains(clack_extensions::params::ParamInfoFlags::IS_STEPPED),
             });
         }
         out
@@ -204,6 +229,44 @@ impl Host {
         let ext: PluginState = handle.get_extension().expect("state extension");
         let mut reader = bytes;
         ext.load(&handle, &mut reader).map_err(|e| format!("{e:?}"))
+    }
+
+    /// Sets parameters through `params.flush` while inactive (CLAP values).
+    pub fn flush_inactive(&mut self, changes: &[(u32, f64)]) {
+        let mut events = EventBuffer::with_capacity(changes.len());
+        for &(id, value) in changes {
+            events.push(&ParamValueEvent::new(
+                0,
+                ClapId::new(id),
+                Pckn::match_all(),
+                value,
+            ));
+        }
+        let mut out = EventBuffer::new();
+        let mut handle = self
+            .instance
+            .inactive_plugin_handle()
+            .expect("flush_inactive: the plugin is active");
+        let ext: PluginParams = handle.get_extension().expect("params extension");
+        ext.flush(
+            &mut handle,
+            &InputEvents::from_buffer(&events),
+            &mut OutputEvents::from_buffer(&mut out),
+        );
+    }
+
+    /// Asks for offline (`true`) or real-time rendering (CLAP `render` extension); before
+    /// activation.
+    pub fn set_offline(&mut self, offline: bool) {
+        use clack_extensions::render::{PluginRender, RenderMode};
+        let handle = self.instance.plugin_handle();
+        let ext: PluginRender = handle.get_extension().expect("render extension");
+        let mode = if offline {
+            RenderMode::Offline
+        } else {
+            RenderMode::Realtime
+        };
+        ext.set(&handle, mode).expect("render mode accepted");
     }
 
     /// Selects audio-port configuration `index` (nice-plug: the index into
@@ -244,6 +307,7 @@ impl Host {
             events: EventBuffer::with_capacity(4096),
             out_events: EventBuffer::new(),
             steady_time: 0,
+            count_allocs: false,
         }
     }
 }
@@ -258,6 +322,9 @@ pub struct Active {
     events: EventBuffer,
     out_events: EventBuffer,
     steady_time: u64,
+    /// Count the allocations made inside the plugin's `process` ([`alloc::Counting`] must
+    /// be the test binary's global allocator).
+    pub count_allocs: bool,
 }
 
 /// A parameter change at `time` (frame offset inside the block), CLAP value.
@@ -297,18 +364,22 @@ impl Active {
         }]);
         let in_events = InputEvents::from_buffer(&self.events);
         let mut out_events = OutputEvents::from_buffer(&mut self.out_events);
-        self.processor
-            .as_mut()
-            .unwrap()
-            .process(
-                &inputs,
-                &mut outputs,
-                &in_events,
-                &mut out_events,
-                Some(self.steady_time),
-                None,
-            )
-            .expect("process");
+        let processor = self.processor.as_mut().unwrap();
+        if self.count_allocs {
+            self::alloc::set_counting(true);
+        }
+        let result = processor.process(
+            &inputs,
+            &mut outputs,
+            &in_events,
+            &mut out_events,
+            Some(self.steady_time),
+            None,
+        );
+        if self.count_allocs {
+            self::alloc::set_counting(false);
+        }
+        result.expect("process");
         self.steady_time += n as u64;
         outs
     }
@@ -325,22 +396,33 @@ impl Active {
         let mut start = 0;
         while start < n {
             let end = (start + block).min(n);
-            let chunk: Vec<Vec<f32>> = input.iter().map(|c| c[start..end].to_vec()).collect();
-            let local: Vec<ParamChange> = changes
-                .iter()
-                .filter(|c| (c.time as usize) >= start && (c.time as usize) < end)
-                .map(|c| ParamChange {
-                    time: c.time - start as u32,
-                    ..*c
-                })
-                .collect();
-            let o = self.process(&chunk, &local);
+            let o = self.process_range(input, start..end, changes);
             for (dst, src) in out.iter_mut().zip(o) {
                 dst.extend_from_slice(&src);
             }
             start = end;
         }
         out
+    }
+
+    /// Process frames `range` of a signal as one block, with those of `changes` (absolute
+    /// frame times) that fall in it.
+    pub fn process_range(
+        &mut self,
+        input: &[Vec<f32>],
+        range: std::ops::Range<usize>,
+        changes: &[ParamChange],
+    ) -> Vec<Vec<f32>> {
+        let chunk: Vec<Vec<f32>> = input.iter().map(|c| c[range.clone()].to_vec()).collect();
+        let local: Vec<ParamChange> = changes
+            .iter()
+            .filter(|c| range.contains(&(c.time as usize)))
+            .map(|c| ParamChange {
+                time: c.time - range.start as u32,
+                ..*c
+            })
+            .collect();
+        self.process(&chunk, &local)
     }
 
     /// Stop and deactivate; returns the host for reuse (state save, re-activation).

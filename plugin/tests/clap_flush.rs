@@ -1,0 +1,111 @@
+//! Parameters set through `params.flush` while the BUILT `.clap` is inactive (as a host does
+//! when it loads a project or edits a stopped track) are applied exactly: every one reads
+//! back what was sent (to f32), and the engine controls take the sent value from the first
+//! sample, in a fresh instance and in one that was active before.
+
+mod common;
+use common::automation::Rng;
+use common::signals::*;
+use common::*;
+use voicecoil::engine::{Output, Processor};
+use voicecoil::model::Effect;
+use voicecoil_plugin::clap_param_id;
+use voicecoil_plugin::params::{Quality, PRESSURE_FULL_SCALE_PA};
+use voicecoil_plugin::presets::PresetChoice;
+use voicecoil_plugin::processor_config;
+
+/// Every parameter, flushed while inactive with values a host may send (for continuous ones
+/// 0.3 and 40 random values in 0..1, for stepped ones each index), reads back as sent to
+/// f32 precision (nice-plug keeps normalised values as f32).
+#[test]
+fn every_parameter_flushed_while_inactive_reads_back_as_sent() {
+    require_bundle!();
+    let mut rng = Rng::new(0xF1_0511);
+    let mut host = Host::load();
+    let params = host.params.clone();
+    let mut worst = Vec::new();
+    for p in &params {
+        let values: Vec<f64> = if p.stepped {
+            (0..=p.max as u64).map(|k| k as f64).collect()
+        } else {
+            std::iter::once(0.3)
+                .chain((0..40).map(|_| rng.unit()))
+                .collect()
+        };
+        let mut err = 0.0f64;
+        for v in values {
+            host.flush_inactive(&[(p.id, v)]);
+            let got = host.param_value(p.id);
+            err = err.max((got - v).abs());
+        }
+        worst.push((p.name.clone(), err));
+    }
+    let bad: Vec<_> = worst.iter().filter(|(_, e)| *e > 1e-7).collect();
+    assert!(
+        bad.is_empty(),
+        "read back differs from the value sent: {bad:?}"
+    );
+}
+
+/// Drive, every strength and the coil shift flushed while inactive to values off any step
+/// grid: the output from the first sample equals the engine started with exactly those
+/// plain values (drive `0.1 + 99.9 v⁴` V, strength `v`, shift `−10 + 20 v` mm: the ranges in
+/// `plugin/src/params.rs`) to 1e-6 of its peak; in a fresh instance and in one that was
+/// activated, played and deactivated before the flush.
+#[test]
+fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() {
+    require_bundle!();
+    let mut rng = Rng::new(0xF1_0512);
+    let drive = 0.3 + 0.4 * rng.unit();
+    let shift = rng.unit();
+    let strengths: Vec<(Effect, f64)> = Effect::ALL.iter().map(|e| (*e, rng.unit())).collect();
+    let mut sent = vec![
+        (clap_param_id("drive_v"), drive),
+        (clap_param_id("shift_mm"), shift),
+    ];
+    for (e, v) in &strengths {
+        sent.push((clap_param_id(&format!("s_{}", e.key())), *v));
+    }
+    let n = 4_800;
+    let input = vec![sine(45.0, 0.9, n), sine(70.0, 0.6, n)];
+
+    // The reference: the engine at exactly the plain values, from rest.
+    let speaker = PresetChoice::DriverB.speaker().unwrap();
+    let reference = |x: &[f32]| -> Vec<f32> {
+        let mut p = Processor::new(&speaker, &processor_config(FS, Quality::Auto)).unwrap();
+        p.set_outputs(&[Output::Pressure]);
+        p.set_drive_gain(0.1 + 99.9 * drive.powi(4));
+        p.set_coil_shift_m((-10.0 + 20.0 * shift) * 1e-3);
+        for (e, v) in &strengths {
+            p.set_strength(*e, *v);
+        }
+        p.snap_controls();
+        let mut frames = vec![Default::default(); x.len()];
+        p.process(x, &mut frames);
+        frames
+            .iter()
+            .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)
+            .collect()
+    };
+    let expect: Vec<Vec<f32>> = input.iter().map(|x| reference(x)).collect();
+
+    let mut fresh = Host::load();
+    fresh.flush_inactive(&sent);
+    let out_fresh = fresh.activate(FS, 256, 2).process_signal(&input, 256, &[]);
+
+    let mut used = Host::load().activate(FS, 256, 2);
+    used.process_signal(&input, 256, &[]);
+    let mut used = used.deactivate();
+    used.flush_inactive(&sent);
+    let out_used = used.activate(FS, 256, 2).process_signal(&input, 256, &[]);
+
+    for (name, out) in [("fresh", &out_fresh), ("used", &out_used)] {
+        for ch in 0..2 {
+            let d = common::reference::max_rel_diff(&out[ch], &expect[ch]);
+            assert!(
+                d < 1e-6,
+                "{name} instance, channel {ch}: {d:e} off the engine"
+            );
+        }
+    }
+}
