@@ -15,8 +15,10 @@ use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
 
 /// Every parameter, flushed while inactive with values a host may send (for continuous ones
-/// 0.3 and 40 random values in 0..1, for stepped ones each index), reads back as sent to
-/// f32 precision (nice-plug keeps normalised values as f32).
+/// 0.3 and 40 random values in 0..1, for stepped ones each index), reads back as sent: a
+/// stepped one exactly, a continuous one to 1e-6 of its plain value (nice-plug keeps the
+/// plain value as f32 and derives the normalised one from it: near 0 V the drive's v⁴ skew
+/// is so flat that f32 cannot hold the normalised value better).
 #[test]
 fn every_parameter_flushed_while_inactive_reads_back_as_sent() {
     require_bundle!();
@@ -36,21 +38,38 @@ fn every_parameter_flushed_while_inactive_reads_back_as_sent() {
         for v in values {
             host.flush_inactive(&[(p.id, v)]);
             let got = host.param_value(p.id);
-            err = err.max((got - v).abs());
+            err = err.max(if p.stepped {
+                (got - v).abs()
+            } else {
+                let (a, b) = (plain_of(&p.name, got), plain_of(&p.name, v));
+                (a - b).abs() / b.abs().max(1e-3)
+            });
         }
         worst.push((p.name.clone(), err));
     }
-    let bad: Vec<_> = worst.iter().filter(|(_, e)| *e > 1e-7).collect();
+    let bad: Vec<_> = worst.iter().filter(|(_, e)| *e > 1e-6).collect();
     assert!(
         bad.is_empty(),
         "read back differs from the value sent: {bad:?}"
     );
 }
 
+/// The plain value of CLAP value `v` of the continuous parameter named `name`, computed as
+/// nice-plug maps the ranges in `plugin/src/params.rs` (in f32): drive `0.1 + 99.9 v⁴` V,
+/// shift `−10 + 20 v` mm, output gain `−60 + 100 v` dB, strengths `v`.
+fn plain_of(name: &str, v: f64) -> f64 {
+    let v = (v as f32).clamp(0.0, 1.0);
+    f64::from(match name {
+        "Drive" => v.powf(4.0) * 99.9 + 0.1,
+        "Coil shift" => v * 20.0 - 10.0,
+        "Output gain" => v * 100.0 - 60.0,
+        _ => v,
+    })
+}
+
 /// Drive, every strength and the coil shift flushed while inactive to values off any step
 /// grid: the output from the first sample equals the engine started with exactly those
-/// plain values (drive `0.1 + 99.9 v⁴` V, strength `v`, shift `−10 + 20 v` mm: the ranges in
-/// `plugin/src/params.rs`) to 1e-6 of its peak; in a fresh instance and in one that was
+/// plain values ([`plain_of`]) to 1e-6 of its peak; in a fresh instance and in one that was
 /// activated, played and deactivated before the flush.
 #[test]
 fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() {
@@ -74,10 +93,10 @@ fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() 
     let reference = |x: &[f32]| -> Vec<f32> {
         let mut p = Processor::new(&speaker, &processor_config(FS, Quality::Auto)).unwrap();
         p.set_outputs(&[Output::Pressure]);
-        p.set_drive_gain(0.1 + 99.9 * drive.powi(4));
-        p.set_coil_shift_m((-10.0 + 20.0 * shift) * 1e-3);
+        p.set_drive_gain(plain_of("Drive", drive));
+        p.set_coil_shift_m(plain_of("Coil shift", shift) * 1e-3);
         for (e, v) in &strengths {
-            p.set_strength(*e, *v);
+            p.set_strength(*e, plain_of("strength", *v));
         }
         p.snap_controls();
         let mut frames = vec![Default::default(); x.len()];
