@@ -366,7 +366,7 @@ impl EngineSlot {
         if self.fading_out.is_some() || self.unretired.is_some() {
             return;
         }
-        if !self.swap_due().is_some_and(|due| due <= self.clock) {
+        if self.swap_due().is_none_or(|due| due > self.clock) {
             return;
         }
         let mut new = match (self.timing, self.requested) {

@@ -142,7 +142,7 @@ fn offline_renders_of_the_same_automation_are_bit_identical() {
 #[test]
 fn realtime_renders_are_bit_identical_when_the_builder_is_in_time() {
     require_bundle!();
-    let mut rng = Rng::new(0x5EED_0F_7173);
+    let mut rng = Rng::new(0x5EED_F717);
     let host = Host::load();
     let others: Vec<&str> = FROZEN_IDS
         .iter()

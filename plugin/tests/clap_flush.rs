@@ -22,7 +22,7 @@ use voicecoil_plugin::processor_config;
 #[test]
 fn every_parameter_flushed_while_inactive_reads_back_as_sent() {
     require_bundle!();
-    let mut rng = Rng::new(0xF1_0511);
+    let mut rng = Rng::new(0x00F1_0511);
     let mut host = Host::load();
     let params = host.params.clone();
     let mut worst = Vec::new();
@@ -74,7 +74,7 @@ fn plain_of(name: &str, v: f64) -> f64 {
 #[test]
 fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() {
     require_bundle!();
-    let mut rng = Rng::new(0xF1_0512);
+    let mut rng = Rng::new(0x00F1_0512);
     let drive = 0.3 + 0.4 * rng.unit();
     let shift = rng.unit();
     let strengths: Vec<(Effect, f64)> = Effect::ALL.iter().map(|e| (*e, rng.unit())).collect();

@@ -60,7 +60,7 @@ fn run(timing: SwapTiming, block: usize, switch: bool, deliver_at: usize) -> (Ve
     let k0 = key(PresetChoice::DriverB);
     slot.install(build_engine_set(k0, 1, controls(), MODE).unwrap(), timing);
     let gain = vec![1.0f32; 512];
-    let mut out = vec![Vec::with_capacity(N); 2];
+    let mut out: Vec<Vec<f32>> = (0..2).map(|_| Vec::with_capacity(N)).collect();
     let mut pending = None;
     let mut start = 0;
     while start < N {
