@@ -19,10 +19,10 @@ static GLOBAL: Counting = Counting;
 
 /// Events sent in total (`VOICECOIL_FUZZ_EVENTS` overrides, e.g. a longer run).
 const EVENTS: usize = 1_000_000;
-/// Largest block (frames); blocks are 1..=this, with 0..=64 events each (about 4 per frame).
+/// Largest block (frames); blocks are 1..=this, with 0..=128 events each (about 7 per frame).
 const MAX_BLOCK: u64 = 16;
 /// Largest number of events in a block.
-const MAX_EVENTS_PER_BLOCK: u64 = 64;
+const MAX_EVENTS_PER_BLOCK: u64 = 128;
 /// The engine's divergence bounds (src/engine/processor.rs): a state beyond them is reset to
 /// rest, so no meter may exceed them: |x| 0.5 m, |i| 1e4 A, |ΔT| 1e4 K.
 const BOUND_X_MM: f32 = 500.0;

@@ -13,6 +13,7 @@ use voicecoil_plugin::channel::{LINEAR_FADE_MS, LINEAR_SETTLE_MS};
 use voicecoil_plugin::params::{Quality, PRESSURE_FULL_SCALE_PA};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
+use voicecoil_plugin::swap::SWAP_DELAY_MS;
 
 const BLOCK: usize = 256;
 
@@ -43,9 +44,9 @@ fn engine_pressure(preset: PresetChoice, strengths: Strengths, input: &[f32]) ->
 }
 
 /// Runs `input` (both channels) in blocks of `BLOCK`; `changes` go with block `at_block`, after
-/// which the test waits 500 ms so that the background build is delivered before the next
-/// block: a rebuilt engine is then swapped in at `(at_block + 1)·BLOCK`. Returns channel 0 and
-/// the latency reported before and after.
+/// which the test waits 500 ms so that the background build is delivered in time: a rebuilt
+/// engine is then swapped in `SWAP_DELAY_MS` after the change, at [`swap_frame`]. Returns
+/// channel 0 and the latency reported before and after.
 fn run_switch(input: &[f32], at_block: usize, changes: &[ParamChange]) -> (Vec<f32>, u32, u32) {
     let mut active = Host::load().activate(FS, 512, 2);
     let latency_before = active.host.latency_samples();
@@ -63,6 +64,11 @@ fn run_switch(input: &[f32], at_block: usize, changes: &[ParamChange]) -> (Vec<f
     (out, latency_before, latency_after)
 }
 
+/// Where the swap of a change at the start of block `at_block` starts (real time).
+fn swap_frame(at_block: usize) -> usize {
+    at_block * BLOCK + (SWAP_DELAY_MS * 1e-3 * FS).round() as usize
+}
+
 /// Preset (Driver B → Driver A), enclosure (preset's baffle → sealed) and quality (auto →
 /// eco) switched while a 45 Hz, 8 V tone plays: the new engine is built in the background and
 /// crossfaded in over 20 ms.
@@ -77,8 +83,8 @@ fn run_switch(input: &[f32], at_block: usize, changes: &[ParamChange]) -> (Vec<f
 fn preset_enclosure_and_quality_switch_without_click() {
     require_bundle!();
     let n = 48_000;
-    let at_block = 75; // the swap happens at 76·256 = 19 456 (0.405 s)
-    let t_swap = (at_block + 1) * BLOCK;
+    let at_block = 75; // the swap starts at 75·256 + 2 400 = 21 600 (0.45 s)
+    let t_swap = swap_frame(at_block);
     let input = sine(45.0, 1.0, n);
     let id = voicecoil_plugin::clap_param_id;
     let cases = [
