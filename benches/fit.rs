@@ -12,22 +12,6 @@ use voicecoil::fit::recording::Mask;
 use voicecoil::fit::{self, FitOptions, FitPlan};
 use voicecoil::model::{Effect, Strengths};
 
-/// CPU time of this process (user + system), s, from /proc (Linux); NaN elsewhere.
-fn cpu_s() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return f64::NAN;
-    };
-    // Fields after the parenthesised command name; utime and stime are 14 and 15.
-    let rest = stat.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = |i: usize| {
-        f.get(i)
-            .and_then(|v| v.parse::<f64>().ok())
-            .unwrap_or(f64::NAN)
-    };
-    (ticks(11) + ticks(12)) / 100.0
-}
-
 fn db_list(e: &[fit::ChannelError]) -> String {
     e.iter()
         .map(|c| format!("{} {:.1} dB", c.channel.key(), c.error_db))
@@ -54,7 +38,7 @@ fn main() {
         11,
     )
     .unwrap();
-    let (t, c) = (Instant::now(), cpu_s());
+    let (t, c) = (Instant::now(), voicecoil::machine::cpu_time_s());
     let out = fit::fit_staged(
         &start,
         Strengths::all(),
@@ -65,7 +49,10 @@ fn main() {
         &|_, _| {},
     )
     .unwrap();
-    let (secs, cpu) = (t.elapsed().as_secs_f64(), cpu_s() - c);
+    let (secs, cpu) = (
+        t.elapsed().as_secs_f64(),
+        voicecoil::machine::cpu_time_s() - c,
+    );
     for s in &out.stages {
         println!(
             "  stage {}: {} parameters, {} evaluations, {} Jacobians, {:.1} s; {}",
@@ -102,7 +89,7 @@ fn main() {
         7,
     )
     .unwrap();
-    let (t, c) = (Instant::now(), cpu_s());
+    let (t, c) = (Instant::now(), voicecoil::machine::cpu_time_s());
     let d = diagnose::diagnose(
         &start,
         Strengths::all(),
@@ -116,7 +103,7 @@ fn main() {
         rec.len() as f64 / rec.sample_rate_hz,
         d.candidates.len(),
         t.elapsed().as_secs_f64(),
-        cpu_s() - c,
+        voicecoil::machine::cpu_time_s() - c,
         d.verdict.text
     );
 }

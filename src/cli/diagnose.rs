@@ -12,9 +12,11 @@ use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis};
 pub struct DiagnoseArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Measurement bundle manifest (TOML).
-    #[arg(long)]
-    pub measurement: PathBuf,
+    /// Measurement bundle manifest (TOML); or give `--distortion` curves instead.
+    #[arg(long, required_unless_present = "distortion")]
+    pub measurement: Option<PathBuf>,
+    #[command(flatten)]
+    pub curves: super::curves::CurveArgs,
     /// Write an HTML report here.
     #[arg(long)]
     pub report: Option<PathBuf>,
@@ -87,8 +89,23 @@ pub fn html_body(d: &Diagnosis) -> String {
 
 /// Run `diagnose`.
 pub fn run(a: &DiagnoseArgs) -> Result<(), String> {
+    if !a.curves.distortion.is_empty() {
+        if a.measurement.is_some() {
+            return Err("give --measurement or --distortion, not both".into());
+        }
+        return super::curves::run_diagnose(
+            &a.model,
+            &a.curves,
+            a.report.as_deref(),
+            a.json.as_deref(),
+        );
+    }
+    let measurement = a
+        .measurement
+        .as_ref()
+        .ok_or("give --measurement or --distortion")?;
     let (spk, st) = a.model.load()?;
-    let rec = load_recording_for(&a.model, &a.measurement)?;
+    let rec = load_recording_for(&a.model, measurement)?;
     println!(
         "{}",
         voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))

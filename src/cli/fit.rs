@@ -15,9 +15,11 @@ use voicecoil::model::{Effect, Strengths};
 pub struct FitArgs {
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Measurement bundle manifest (TOML).
-    #[arg(long)]
-    pub measurement: PathBuf,
+    /// Measurement bundle manifest (TOML); or give `--distortion` curves instead.
+    #[arg(long, required_unless_present = "distortion")]
+    pub measurement: Option<PathBuf>,
+    #[command(flatten)]
+    pub curves: super::curves::CurveArgs,
     /// Write the fitted model (preset TOML) here.
     #[arg(long)]
     pub out: PathBuf,
@@ -96,8 +98,18 @@ impl Progress {
 
 /// Run `fit`.
 pub fn run(a: &FitArgs) -> Result<(), String> {
+    if !a.curves.distortion.is_empty() {
+        if a.measurement.is_some() {
+            return Err("give --measurement or --distortion, not both".into());
+        }
+        return super::curves::run_fit(&a.model, &a.curves, &a.out, a.json.as_deref());
+    }
+    let measurement = a
+        .measurement
+        .as_ref()
+        .ok_or("give --measurement or --distortion")?;
     let (spk, st) = a.model.load()?;
-    let rec = load_recording_for(&a.model, &a.measurement)?;
+    let rec = load_recording_for(&a.model, measurement)?;
     println!(
         "{}",
         voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))
@@ -178,7 +190,7 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
     let enabled: Vec<&str> = out.strengths.enabled().map(|e| e.key()).collect();
     let note = format!(
         "fitted by voicecoil fit to {} ({}); effects on: {}",
-        a.measurement.display(),
+        measurement.display(),
         a.params,
         if out.strengths == Strengths::all() {
             "all".to_string()

@@ -9,7 +9,7 @@
 
 use super::distortion_csv::{interpolate_log_f, DistortionCurves};
 use super::report::{html_table, svg_plot, Axes, Series};
-use crate::engine::{render_offline, EngineError, Output, ProcessorConfig};
+use crate::engine::{EngineError, Output, Oversampling, ProcessorConfig};
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -58,25 +58,103 @@ fn db(x: f64) -> f64 {
     20.0 * x.max(1e-300).log10()
 }
 
-fn steady_pressure(
+/// How a steady-state prediction is simulated: settling time, analysis block, fade-in, the
+/// engine's oversampling. The default is what `compare --distortion` uses; the curve
+/// diagnosis uses [`SteadyPlan::short`] (a few hundred ms per point) in its fits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SteadyPlan {
+    /// Settling time before the analysed block, s.
+    pub settle_s: f64,
+    /// Analysis block of a sine below 100 Hz, s (its inverse is the frequency grid).
+    pub block_low_s: f64,
+    /// Analysis block of a sine at or above 100 Hz, s.
+    pub block_high_s: f64,
+    /// Analysis block of a two-tone, s (must hold whole periods of the bass tone).
+    pub block_two_tone_s: f64,
+    /// Raised-cosine fade-in of the stimulus, s.
+    pub ramp_s: f64,
+    /// Engine oversampling.
+    pub oversampling: Oversampling,
+}
+
+impl Default for SteadyPlan {
+    fn default() -> Self {
+        Self {
+            settle_s: 0.4,
+            block_low_s: 0.5,
+            block_high_s: 0.25,
+            block_two_tone_s: 0.5,
+            ramp_s: 0.05,
+            oversampling: Oversampling::Auto,
+        }
+    }
+}
+
+impl SteadyPlan {
+    /// Short steady-state runs for fitting: 0.2 s settling (the mechanical resonance of
+    /// woofers decays in tens of ms), 0.2 s blocks below 100 Hz, 0.1 s above and for
+    /// two-tones (10 Hz grid: bass tones at multiples of 10 Hz stay on bins).
+    pub fn short() -> Self {
+        Self {
+            settle_s: 0.2,
+            block_low_s: 0.2,
+            block_high_s: 0.1,
+            block_two_tone_s: 0.1,
+            ramp_s: 0.04,
+            oversampling: Oversampling::Auto,
+        }
+    }
+}
+
+/// Peak values of one steady-state block.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct SteadyPeaks {
+    /// Largest displacement (signed extremes), m.
+    pub x_min_m: f64,
+    /// Largest positive displacement, m.
+    pub x_max_m: f64,
+    /// Largest |current|, A.
+    pub i_peak_a: f64,
+    /// Amplitude of the displacement at the (bass or single) tone, m.
+    pub x_tone_m: f64,
+}
+
+struct Steady {
+    p: Vec<f64>,
+    peaks: SteadyPeaks,
+}
+
+fn steady_block(
     spk: &Speaker,
     st: Strengths,
     volts: &[f64],
     fs: f64,
     block: usize,
-) -> Result<Vec<f64>, EngineError> {
-    let cfg = ProcessorConfig::new(fs);
+    plan: &SteadyPlan,
+    tone_hz: f64,
+) -> Result<Steady, EngineError> {
+    let cfg = ProcessorConfig {
+        oversampling: plan.oversampling,
+        ..ProcessorConfig::new(fs)
+    };
     let v32: Vec<f32> = volts.iter().map(|v| *v as f32).collect();
     let mut p = crate::engine::Processor::new(spk, &cfg)?;
-    p.set_outputs(&[Output::Pressure]);
+    p.set_outputs(&[Output::Pressure, Output::Displacement, Output::Current]);
     p.set_strengths(st);
     p.snap_controls();
     let frames = crate::engine::render_with(&mut p, &v32);
-    let _ = render_offline; // (render_with keeps the output restriction)
-    Ok(frames[frames.len() - block..]
-        .iter()
-        .map(|f| f.pressure)
-        .collect())
+    let tail = &frames[frames.len() - block..];
+    let x: Vec<f64> = tail.iter().map(|f| f.displacement).collect();
+    let peaks = SteadyPeaks {
+        x_min_m: x.iter().cloned().fold(0.0, f64::min),
+        x_max_m: x.iter().cloned().fold(0.0, f64::max),
+        i_peak_a: tail.iter().fold(0.0f64, |m, f| m.max(f.current.abs())),
+        x_tone_m: rect_amp(&x, fs, tone_hz),
+    };
+    Ok(Steady {
+        p: tail.iter().map(|f| f.pressure).collect(),
+        peaks,
+    })
 }
 
 /// Raised-cosine fade-in: the gain (0…1) of sample `i` of a stimulus that ramps up over its
@@ -99,21 +177,38 @@ pub fn predict_hd(
     v_rms: f64,
     fs: f64,
 ) -> Result<(f64, [f64; 5]), EngineError> {
-    let t_block = if f_hz < 100.0 { 0.5 } else { 0.25 };
+    predict_hd_with(spk, st, f_hz, v_rms, fs, &SteadyPlan::default()).map(|(f, h, _)| (f, h))
+}
+
+/// [`predict_hd`] with a simulation plan; also returns the block's peaks.
+pub fn predict_hd_with(
+    spk: &Speaker,
+    st: Strengths,
+    f_hz: f64,
+    v_rms: f64,
+    fs: f64,
+    plan: &SteadyPlan,
+) -> Result<(f64, [f64; 5], SteadyPeaks), EngineError> {
+    let t_block = if f_hz < 100.0 {
+        plan.block_low_s
+    } else {
+        plan.block_high_s
+    };
     let block = (t_block * fs) as usize;
     let f = (f_hz * t_block).round().max(1.0) / t_block;
-    let settle = (0.4 * fs) as usize;
+    let settle = (plan.settle_s * fs) as usize;
     let n = settle + block;
     let amp = v_rms * 2f64.sqrt();
-    let ramp = (0.05 * fs) as usize;
+    let ramp = (plan.ramp_s * fs) as usize;
     let volts: Vec<f64> = (0..n)
         .map(|i| fade_in_gain(i, ramp) * amp * (2.0 * PI * f * i as f64 / fs).sin())
         .collect();
-    let p = steady_pressure(spk, st, &volts, fs, block)?;
+    let s = steady_block(spk, st, &volts, fs, block, plan, f)?;
+    let p = &s.p;
     let h: Vec<f64> = (1..=5)
         .map(|k| {
             if k as f64 * f < fs / 2.0 {
-                rect_amp(&p, fs, k as f64 * f)
+                rect_amp(p, fs, k as f64 * f)
             } else {
                 0.0
             }
@@ -130,7 +225,53 @@ pub fn predict_hd(
             db(h[3] / h[0]),
             db(h[4] / h[0]),
         ],
+        s.peaks,
     ))
+}
+
+/// What a two-tone level's voltage means (the test signal, stated rather than assumed).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum LevelVoltage {
+    /// The level's V rms is the RMS of the whole two-tone signal.
+    Total,
+    /// The level's V rms is the bass tone's own RMS; the voice tone is that / the ratio.
+    Each,
+}
+
+/// A two-tone test signal: bass:voice amplitude ratio and the meaning of the level voltage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct TwoToneSignal {
+    /// Bass-tone amplitude / voice-tone amplitude (4 = the DIS default 4:1; 1 = equal).
+    pub ratio: f64,
+    /// What the level's voltage is.
+    pub level_voltage_is: LevelVoltage,
+}
+
+impl Default for TwoToneSignal {
+    fn default() -> Self {
+        Self {
+            ratio: 4.0,
+            level_voltage_is: LevelVoltage::Total,
+        }
+    }
+}
+
+impl TwoToneSignal {
+    /// Peak amplitudes (bass, voice), V, for a level of `v_rms`.
+    pub fn peaks_v(&self, v_rms: f64) -> (f64, f64) {
+        let r = self.ratio;
+        match self.level_voltage_is {
+            // rms of a1 sin + a2 sin with a1 = r a2: sqrt((r² + 1)/2)·a2.
+            LevelVoltage::Total => {
+                let a2 = v_rms / ((r * r + 1.0) / 2.0).sqrt();
+                (r * a2, a2)
+            }
+            LevelVoltage::Each => {
+                let a1 = v_rms * 2f64.sqrt();
+                (a1, a1 / r)
+            }
+        }
+    }
 }
 
 /// Second- and third-order modulation distortion (dB re the voice tone) for
@@ -144,16 +285,32 @@ pub fn predict_imd(
     v_rms: f64,
     fs: f64,
 ) -> Result<(f64, [f64; 2]), EngineError> {
-    let t_block = 0.5;
+    let plan = SteadyPlan::default();
+    predict_imd_with(spk, st, f1, f2, v_rms, &TwoToneSignal::default(), fs, &plan)
+        .map(|(f, d, _)| (f, d))
+}
+
+/// [`predict_imd`] with a stated test signal and a simulation plan; also returns the
+/// block's peaks (`x_tone_m`: the displacement amplitude at the bass tone).
+#[allow(clippy::too_many_arguments)]
+pub fn predict_imd_with(
+    spk: &Speaker,
+    st: Strengths,
+    f1: f64,
+    f2: f64,
+    v_rms: f64,
+    signal: &TwoToneSignal,
+    fs: f64,
+    plan: &SteadyPlan,
+) -> Result<(f64, [f64; 2], SteadyPeaks), EngineError> {
+    let t_block = plan.block_two_tone_s;
     let block = (t_block * fs) as usize;
-    let f1 = (f1 * t_block).round() / t_block;
+    let f1 = (f1 * t_block).round().max(1.0) / t_block;
     let f2 = (f2 * t_block).round() / t_block;
-    let settle = (0.4 * fs) as usize;
+    let settle = (plan.settle_s * fs) as usize;
     let n = settle + block;
-    // rms of a1 sin + a2 sin, a1 = 4 a2: sqrt((16+1)/2) a2.
-    let a2 = v_rms / (17.0f64 / 2.0).sqrt();
-    let a1 = 4.0 * a2;
-    let ramp = (0.05 * fs) as usize;
+    let (a1, a2) = signal.peaks_v(v_rms);
+    let ramp = (plan.ramp_s * fs) as usize;
     let volts: Vec<f64> = (0..n)
         .map(|i| {
             let g = fade_in_gain(i, ramp);
@@ -161,12 +318,12 @@ pub fn predict_imd(
             g * (a1 * (2.0 * PI * f1 * t).sin() + a2 * (2.0 * PI * f2 * t).sin())
         })
         .collect();
-    let p = steady_pressure(spk, st, &volts, fs, block)?;
-    let a = |f: f64| rect_amp(&p, fs, f);
+    let s = steady_block(spk, st, &volts, fs, block, plan, f1)?;
+    let a = |f: f64| rect_amp(&s.p, fs, f);
     let pf2 = a(f2);
     let d2 = (a(f2 - f1) + a(f2 + f1)) / pf2;
     let d3 = (a(f2 - 2.0 * f1) + a(f2 + 2.0 * f1)) / pf2;
-    Ok((f2, [db(d2), db(d3)]))
+    Ok((f2, [db(d2), db(d3)], s.peaks))
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -290,17 +447,21 @@ pub fn compare_curves_named(
     fs: f64,
     origin: &str,
 ) -> Result<DistortionComparison, EngineError> {
-    let bass = origin
-        .split("bass")
-        .nth(1)
-        .and_then(|r| r.split("Hz").next())
-        .and_then(|n| n.parse::<f64>().ok());
+    let bass = bass_hz_from_name(origin);
     let (lo, hi) = if bass.is_some() {
         (200.0, 4000.0)
     } else {
         (20.0, 2000.0)
     };
     compare_curves_at(spk, st, curves, volts, bass, lo, hi, 3.0, fs, origin)
+}
+
+/// The bass tone of a two-tone test named in a file name (`imd_bass30Hz_…` → 30 Hz).
+pub fn bass_hz_from_name(name: &str) -> Option<f64> {
+    name.split("bass")
+        .nth(1)
+        .and_then(|r| r.split("Hz").next())
+        .and_then(|n| n.parse::<f64>().ok())
 }
 
 /// Text summary: median error per level and component.

@@ -5,6 +5,7 @@
 //! held-out error reduction, judged against the noise floor and penalised
 //! per added parameter; then say plainly what was found.
 
+pub mod curves;
 pub mod story;
 pub mod synthetic;
 pub mod verdict;

@@ -59,6 +59,22 @@ impl Page {
         let start = svg.find("<svg").unwrap_or(0);
         self.body += &format!("<div class=\"fig\">{}</div>\n", &svg[start..]);
     }
+    /// A table of text cells (escaped), the first row as header.
+    pub fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
+        self.body += "<table><tr>";
+        for h in header {
+            self.body += &format!("<th>{}</th>", escape(h));
+        }
+        self.body += "</tr>\n";
+        for r in rows {
+            self.body += "<tr>";
+            for c in r {
+                self.body += &format!("<td>{}</td>", escape(c));
+            }
+            self.body += "</tr>\n";
+        }
+        self.body += "</table>\n";
+    }
     /// Notes on settling and range of a sweep.
     pub fn run_note(&mut self, t: &SweepTable) {
         let n = t.outcomes.len();

@@ -322,3 +322,38 @@ pub fn assert_stage_errors_below(stage: &voicecoil::fit::StageReport, limit_db: 
         );
     }
 }
+
+/// The Purifi PTT6.5W04 distortion curves as curve sets for `diagnose --distortion`: HD at
+/// six levels, two-tone IMD with a 30 Hz and an 80 Hz bass tone at three levels (voltages
+/// from SPL, SOURCE.md), each IMD set with the "calculated Xmax (one-way)" of
+/// `params.json` as its stated bass-tone excursion. The test signal is not stated by the
+/// data: the default (4:1, total) applies unless `opts` says otherwise.
+pub fn purifi_curve_sets(
+    opts: &voicecoil::diagnose::curves::data::SetOptions,
+) -> Vec<voicecoil::diagnose::curves::data::CurveSet> {
+    use voicecoil::diagnose::curves::data::CurveSet;
+    let dir = shared_dir().join("data/real/erin-digitised/purifi_ptt6.5w04");
+    let params: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("params.json")).unwrap()).unwrap();
+    let ctx = &params["measurement_context"];
+    let levels: Vec<String> = ctx["IMD_levels_dB_SPL_1m_avg_300_1000Hz"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| format!("{}dB", l.as_f64().unwrap()))
+        .collect();
+    let mut sets = vec![CurveSet::read(&dir.join("hd_all_long.csv"), opts).unwrap()];
+    for (bass, key) in [
+        (30, "IMD_test1_calculated_Xmax_one_way_mm_per_level"),
+        (80, "IMD_test2_calculated_Xmax_one_way_mm_per_level"),
+    ] {
+        let path = dir.join(format!("imd_bass{bass}Hz_all_long.csv"));
+        let mut set = CurveSet::read(&path, opts).unwrap_or_else(|e| panic!("{e}"));
+        for (l, x) in levels.iter().zip(ctx[key].as_array().unwrap()) {
+            set.stated_bass_excursion_mm
+                .insert(l.clone(), x.as_f64().unwrap());
+        }
+        sets.push(set);
+    }
+    sets
+}
