@@ -6,7 +6,6 @@
 //! machine), then the diagnosis and the table of docs/distortion-diagnosis.md.
 
 #[path = "../tests/common/mod.rs"]
-#[allow(dead_code)]
 mod common;
 
 use std::time::Instant;

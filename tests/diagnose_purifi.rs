@@ -54,3 +54,28 @@ fn purifi_stated_bass_excursion_is_twice_the_models_at_every_level() {
     }
     assert!((first[0] / first[1] - 1.0).abs() < 0.1, "{first:?}");
 }
+
+#[test]
+#[ignore = "about a minute of CPU: the full Purifi curve diagnosis (also `cargo bench --bench diagnose_curves`)"]
+fn purifi_full_curve_diagnosis() {
+    let spk = Speaker::from_preset_str(&common::purifi_preset_toml(), "purifi").unwrap();
+    let sets = common::purifi_curve_sets(&SetOptions::default());
+    let d = voicecoil::diagnose::curves::diagnose_curves(
+        &spk,
+        Strengths::all(),
+        &sets,
+        &CurveOptions::default(),
+        &|l| println!("{l}"),
+    )
+    .unwrap();
+    print!("{}", voicecoil::diagnose::curves::report::text(&d, false));
+    println!(
+        "{}",
+        voicecoil::diagnose::curves::report::markdown_band_table(&d)
+    );
+    std::fs::write(
+        "/tmp/purifi-curves.html",
+        voicecoil::diagnose::curves::report::html(&d, &sets),
+    )
+    .unwrap();
+}

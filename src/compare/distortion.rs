@@ -93,7 +93,9 @@ impl Default for SteadyPlan {
 impl SteadyPlan {
     /// Short steady-state runs for fitting: 0.2 s settling (the mechanical resonance of
     /// woofers decays in tens of ms), 0.2 s blocks below 100 Hz, 0.1 s above and for
-    /// two-tones (10 Hz grid: bass tones at multiples of 10 Hz stay on bins).
+    /// two-tones (10 Hz grid: bass tones at multiples of 10 Hz stay on bins), the engine at
+    /// the host rate (1×, raised only if the model needs it for stability; the aliasing of
+    /// woofers at 1× is below −120 dB, README "Speed").
     pub fn short() -> Self {
         Self {
             settle_s: 0.2,
@@ -101,7 +103,7 @@ impl SteadyPlan {
             block_high_s: 0.1,
             block_two_tone_s: 0.1,
             ramp_s: 0.04,
-            oversampling: Oversampling::Auto,
+            oversampling: Oversampling::Factor(1),
         }
     }
 }

@@ -107,17 +107,17 @@ pub struct SetOptions {
     /// `--level-voltage` (label → V rms): wins over a voltage column, must agree with a
     /// `level_voltage_v_rms` comment.
     pub level_voltage_v_rms: BTreeMap<String, f64>,
-    /// Frequency grid of harmonic tests (default 25 Hz … 1.6 kHz, 3 per octave).
+    /// Frequency grid of harmonic tests (default 25 Hz … 1.6 kHz, 2 per octave).
     pub harmonic_grid: Option<FrequencyGrid>,
     /// Frequency grid of two-tone tests (default 200 Hz … 3.2 kHz, 2 per octave).
     pub two_tone_grid: Option<FrequencyGrid>,
 }
 
-/// Default harmonic grid: 25 Hz … 1.6 kHz, 3 points per octave.
+/// Default harmonic grid: 25 Hz … 1.6 kHz, 2 points per octave.
 pub const HARMONIC_GRID: FrequencyGrid = FrequencyGrid {
     f_lo_hz: 25.0,
     f_hi_hz: 1600.0,
-    per_octave: 3.0,
+    per_octave: 2.0,
 };
 
 /// Default two-tone grid (voice tone): 200 Hz … 3.2 kHz, 2 points per octave.

@@ -65,7 +65,7 @@ impl Default for CurveOptions {
             sample_rate_hz: 48_000.0,
             plan: SteadyPlan::short(),
             floor_db: -90.0,
-            max_evaluations: 16,
+            max_evaluations: 10,
             penalty_db_per_param: 0.1,
             min_reduction_db: 1.0,
             right_within_db: 1.5,
@@ -383,6 +383,21 @@ impl Problem<'_> {
             .collect()
     }
 
+    /// Why a model cannot be simulated (`None`: it can); `min_relative` from
+    /// [`ParamMap::min_relative`].
+    fn unusable(&self, s: &Speaker, min_relative: f64) -> Option<String> {
+        if min_relative < 0.05 {
+            return Some(format!(
+                "has a curve at {:.0} % of its rest value",
+                100.0 * min_relative
+            ));
+        }
+        if let Err(e) = s.validate() {
+            return Some(format!("is invalid: {e}"));
+        }
+        None
+    }
+
     /// Fits `ps` of `map` on the targets of `part`; returns (vector, evaluations).
     fn fit(
         &self,
@@ -395,7 +410,7 @@ impl Problem<'_> {
         }
         let residual = |v: &[f64]| -> Option<Vec<f64>> {
             let s = map.speaker(v);
-            if map.min_relative(&s) < 0.05 || s.validate().is_err() {
+            if self.unusable(&s, map.min_relative(&s)).is_some() {
                 return None;
             }
             self.errors(&s, map.strengths, part)
@@ -508,19 +523,30 @@ pub fn diagnose_curves(
                 map.push(p);
             }
             let start = map.start_vector();
-            let (v, evaluations) = problem.fit(&map, &start, &train)?;
+            let label = match change {
+                Change::Add => effect.label().to_string(),
+                Change::Richer => format!("{} (richer curve)", effect.label()),
+            };
+            let failed = |why: String| {
+                progress(&format!("  {label}: not scored ({why})"));
+                None
+            };
+            if let Some(why) =
+                problem.unusable(&map.speaker(&start), map.min_relative(&map.speaker(&start)))
+            {
+                return failed(format!("its start model {why}"));
+            }
+            let Some((v, evaluations)) = problem.fit(&map, &start, &train) else {
+                return failed("the fit could not simulate its start".into());
+            };
             let (spk, polys) = map.build(&v);
             if map.min_relative(&spk) < 0.05 {
-                return None;
+                return failed("the fitted curves leave the physical range".into());
             }
             let errs = problem.errors(&spk, map.strengths, &test)?;
             let heldout = all_stats(&errs);
             let reduction_db = base_heldout.rms_db - heldout.rms_db;
             let score_db = reduction_db - opts.penalty_db_per_param * v.len() as f64;
-            let label = match change {
-                Change::Add => effect.label().to_string(),
-                Change::Richer => format!("{} (richer curve)", effect.label()),
-            };
             progress(&format!(
                 "  {label}: held-out RMS {:.1} dB ({reduction_db:+.1} dB), median |error| {:.1} dB",
                 heldout.rms_db, heldout.median_abs_db
@@ -666,6 +692,9 @@ pub fn diagnose_curves(
     })
 }
 
+/// |error| before and after per (set, component, band index).
+type GroupErrors = std::collections::BTreeMap<(usize, &'static str, usize), (Vec<f64>, Vec<f64>)>;
+
 /// The held-out (set, component, band) group with the largest base median |error|.
 fn worst_group(
     targets: &[Target],
@@ -674,8 +703,7 @@ fn worst_group(
     after: &[Option<&Prediction>],
     floor_db: f64,
 ) -> Option<(usize, &'static str, &'static str, f64, f64)> {
-    let mut groups: std::collections::BTreeMap<(usize, &'static str, usize), (Vec<f64>, Vec<f64>)> =
-        Default::default();
+    let mut groups: GroupErrors = Default::default();
     for t in targets
         .iter()
         .filter(|t| !t.excluded && !excs[t.excitation].train)

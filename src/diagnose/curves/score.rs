@@ -162,7 +162,7 @@ pub fn targets(sets: &[CurveSet], excs: &[Excitation], preds: &[Prediction]) -> 
                     out.push(Target {
                         excitation: k,
                         component: c,
-                        name: *name,
+                        name,
                         freq_hz: p.freq_hz,
                         measured_db: m,
                         excluded: false,
@@ -376,7 +376,7 @@ pub fn slope_tests(
                 let level_db = excess.iter().map(|e| e.1).sum::<f64>() / excess.len() as f64;
                 out.push(SlopeTest {
                     set: k,
-                    component: *comp,
+                    component: comp,
                     band,
                     levels: per_level.len(),
                     gap_db: gap,
