@@ -191,3 +191,45 @@ fn fit_from_curves_writes_a_preset_that_renders_the_hidden_effect() {
     .unwrap();
     assert_eq!(frames.len(), 480);
 }
+
+#[test]
+fn the_command_line_refuses_a_test_signal_that_contradicts_the_csv() {
+    let dir = std::env::temp_dir().join(format!("vc-curves-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let csv = dir.join("imd_bass30Hz_88dB.csv");
+    std::fs::write(
+        &csv,
+        "# two_tone_ratio = 4\nfreq_hz,curve,value,unit,level,voltage_v_rms\n300,Ld2,-40,dB,88dB,2.8\n",
+    )
+    .unwrap();
+    let preset = dir.join("m.toml");
+    std::fs::write(&preset, voicecoil::diagnose::synthetic::TEST_DRIVER_TOML).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_voicecoil"))
+        .args(["diagnose", "--model"])
+        .arg(&preset)
+        .arg("--distortion")
+        .arg(&csv)
+        .args(["--two-tone-ratio", "1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("imd_bass30Hz_88dB.csv") && err.contains("two_tone_ratio"),
+        "{err}"
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_voicecoil"))
+        .args(["diagnose", "--model"])
+        .arg(&preset)
+        .arg("--distortion")
+        .arg(&csv)
+        .args(["--level-voltage-is", "peak"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("--level-voltage-is"),
+        "{err}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
