@@ -10,7 +10,9 @@
 use voicecoil::diagnose::synthetic::{self, Imperfections, Part};
 use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis, VerdictKind};
 use voicecoil::fit::recording::Channel;
-use voicecoil::model::{Creep, CreepElement, Curve, Effect, Enclosure, Speaker, Strengths};
+use voicecoil::model::{
+    Creep, CreepElement, CreepForm, Curve, Effect, Enclosure, Speaker, Strengths,
+};
 
 const FS: f64 = 48_000.0;
 
@@ -160,6 +162,7 @@ fn hidden_creep_is_found() {
     let mut truth = base.clone();
     let k = 1500.0 / 0.25;
     truth.creep = Some(Creep {
+        form: CreepForm::SeriesKelvinVoigt,
         elements: vec![CreepElement {
             k_n_per_m: k,
             r_kg_per_s: k * 0.05,

@@ -85,3 +85,55 @@ fn vented_box_matches() {
     s.enclosure = Enclosure::Vented(c, port);
     check(&s, "vented 50 L 35 Hz");
 }
+
+/// Parallel Maxwell creep (the independent solver's form, `creep.branches` of the hidden P3
+/// case: K = 16.2, 29.4, 48.6 N/m, τ = 0.53, 0.053, 0.0053 s): with only creep switched on
+/// the engine's impedance and X/U match the analytic `K(s) = Kms + Σ K_k·sR_k/(K_k + sR_k)`
+/// (an independent frequency-domain formula), where a wrong branch equation (series form,
+/// wrong sign, or τ used as R) misses by far more than the tolerance near fs.
+#[test]
+fn parallel_maxwell_creep_matches_the_analytic_stiffness() {
+    use voicecoil::model::{Creep, CreepElement, CreepForm, Effect};
+    let mut s = driver_a();
+    s.creep = Some(Creep {
+        form: CreepForm::ParallelMaxwell,
+        elements: [(16.225, 8.6077), (29.444, 1.5620), (48.641, 0.25805)]
+            .iter()
+            .map(|&(k, r)| CreepElement {
+                k_n_per_m: k,
+                r_kg_per_s: r,
+            })
+            .collect(),
+    });
+    let tones: Vec<f64> = tones().into_iter().filter(|f| *f <= 500.0).collect();
+    let measured =
+        common::engine_transfers(&s, Strengths::none().with(Effect::Creep, 1.0), &tones, 0.1);
+    let lin = LinearModel::from_speaker(&s);
+    let plain = LinearModel::from_speaker(&s).without_creep();
+    let mut largest_creep_effect_db: f64 = 0.0;
+    for (&f, [z, x, _]) in tones.iter().zip(measured) {
+        let r = lin.response(f);
+        let r0 = plain.response(f);
+        largest_creep_effect_db = largest_creep_effect_db.max(
+            (20.0
+                * (r.displacement_per_volt / r0.displacement_per_volt)
+                    .norm()
+                    .log10())
+            .abs(),
+        );
+        for (sim, ana, what) in [
+            (z, r.impedance_ohm, "Z"),
+            (x, r.displacement_per_volt, "X/U"),
+        ] {
+            let ratio = sim / ana;
+            let db = 20.0 * ratio.norm().log10();
+            let deg = ratio.arg().to_degrees();
+            assert!(
+                db.abs() <= 0.05 && deg.abs() <= 0.5,
+                "{what} at {f} Hz: {db:+.4} dB, {deg:+.3}°"
+            );
+        }
+    }
+    // The check has teeth: the creep itself moves X/U by several times the tolerance.
+    assert!(largest_creep_effect_db > 0.2, "{largest_creep_effect_db}");
+}

@@ -16,7 +16,8 @@ use voicecoil::model::{Speaker, Strengths};
 /// The model: a preset and the effects switched on.
 #[derive(Args, Debug, Clone)]
 pub struct ModelArgs {
-    /// Model preset (TOML), e.g. presets/driver-b.toml or a fitted model.
+    /// Model preset (TOML), e.g. presets/driver-b.toml or a fitted model; or a model JSON
+    /// (`reference-speaker-model/1`, e.g. shared/data/hidden/P1/start_model.json).
     #[arg(long)]
     pub model: PathBuf,
     /// Effects switched on: `all`, `none` or a list (bl kms le l2 r2 bf reluctance box doppler thermal creep).
@@ -36,7 +37,20 @@ impl ModelArgs {
     /// Load the preset (with `--mic-distance-m` when given) and the strengths; errors name
     /// the file and field.
     pub fn load(&self) -> Result<(Speaker, Strengths), String> {
-        let mut s = Speaker::from_preset_file(&self.model).map_err(|e| e.to_string())?;
+        let is_json = self
+            .model
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+        // A model JSON (the independent solver's schema) and a preset with `effects_off` carry
+        // their own switches: they are the strengths unless --effects names others.
+        let (mut s, json_st) = if is_json {
+            let (s, st) = Speaker::from_model_json_file(&self.model).map_err(|e| e.to_string())?;
+            (s, Some(st))
+        } else {
+            let (s, st) =
+                Speaker::from_preset_file_with_strengths(&self.model).map_err(|e| e.to_string())?;
+            (s, (st != Strengths::all()).then_some(st))
+        };
         if let Some(r) = self.mic_distance_m {
             let max = voicecoil::model::MAX_MIC_DISTANCE_M;
             if !(r.is_finite() && r > 0.0 && r <= max) {
@@ -46,7 +60,11 @@ impl ModelArgs {
             }
             s.mic_distance_m = r;
         }
-        let st = Strengths::parse_list(&self.effects)
+        let base = match json_st {
+            Some(st) if self.effects.trim().eq_ignore_ascii_case("all") => Ok(st),
+            _ => Strengths::parse_list(&self.effects),
+        };
+        let st = base
             .and_then(|st| st.without_list(&self.without))
             .map_err(|m| format!("--effects/--without: {m}"))?;
         Ok((s, st))

@@ -15,6 +15,8 @@
 //! L2(x)·di2/dt + L2'(x)·v·i2 = R2(x)·(i − i2)
 //! Mms·dv/dt = (Bl(x) + bf(x)·i)·i + ½·i²·Le'(x) + ½·i2²·L2'(x) − Kms(x)·(x − Σx_c) − Rms·v + Sd·p_cone
 //! K_k·x_ck + R_k·dx_ck/dt = Kms(x)·(x − Σx_c)                     (creep, Kelvin–Voigt)
+//!   or, Maxwell branches in parallel: Kms(x)·x + Σ K_k·(x − x_ck) in place of Kms(x)·(x − Σx_c),
+//!   R_k·dx_ck/dt = K_k·(x − x_ck)
 //! P = Re(T)·i² + R2(x)·(i − i2)²,  C_TV·dΔT_v/dt = P − (ΔT_v − ΔT_m)/R_TV,
 //! C_TM·dΔT_m/dt = (ΔT_v − ΔT_m)/R_TV − ΔT_m/R_TM,  Re(T) = Re·(1 + α·ΔT_v)
 //! box: dp/dt = −(U + p/R_AL)/C_AB (linear) or −γ(P0 + p)/(V + Sd·x)·(U + p/R_AL) (adiabatic),
@@ -160,6 +162,9 @@ pub struct Plant {
     pub creep: [(f64, f64); MAX_CREEP_ELEMENTS],
     /// Number of creep elements.
     pub creep_count: usize,
+    /// The creep elements are Maxwell branches in parallel with Kms(x) (else Kelvin–Voigt
+    /// elements in series with it), see [`crate::model::CreepForm`].
+    pub creep_parallel: bool,
     /// Acoustic load.
     pub acoustic: Acoustic,
     /// Static coil shift of the preset (m).
@@ -227,6 +232,10 @@ impl Plant {
             ],
             creep,
             creep_count,
+            creep_parallel: s
+                .creep
+                .as_ref()
+                .is_some_and(|c| c.form == crate::model::CreepForm::ParallelMaxwell),
             acoustic,
             coil_shift_m: s.coil_shift_m,
             bl_lut: Lut::new([&s.bl]),
@@ -463,20 +472,34 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     dz[I] = (drive - losses - dle * g * v * i) / (le * g_inc);
 
     // Suspension with creep.
-    let mut x_creep = k(0.0);
-    for n in 0..plant.creep_count {
-        x_creep = x_creep + z[C0 + n];
-    }
-    let f_spring = kms * (x - x_creep);
-    for n in 0..plant.creep_count {
-        let (kc, inv_rc) = plant.creep[n];
-        dz[C0 + n] = fma(k(-kc), z[C0 + n], f_spring) * k(inv_rc);
-    }
     let s_creep = c.s(Effect::Creep);
-    let f_suspension = if s_creep == 1.0 {
-        f_spring
+    let f_suspension = if plant.creep_parallel {
+        // Maxwell branches in parallel with Kms(x): F = Kms(x)·x + s·Σ K_k·(x − x_ck),
+        // R_k·dx_ck/dt = K_k·(x − x_ck).
+        let mut f_branches = k(0.0);
+        for n in 0..plant.creep_count {
+            let (kc, inv_rc) = plant.creep[n];
+            let stretch = x - z[C0 + n];
+            dz[C0 + n] = stretch * k(kc * inv_rc);
+            f_branches = fma(k(kc), stretch, f_branches);
+        }
+        fma(k(s_creep), f_branches, kms * x)
     } else {
-        kms * fma(k(-s_creep), x_creep, x)
+        // Kelvin–Voigt elements in series: F = Kms(x)·(x − Σx_c), K_k·x_ck + R_k·dx_ck/dt = F.
+        let mut x_creep = k(0.0);
+        for n in 0..plant.creep_count {
+            x_creep = x_creep + z[C0 + n];
+        }
+        let f_spring = kms * (x - x_creep);
+        for n in 0..plant.creep_count {
+            let (kc, inv_rc) = plant.creep[n];
+            dz[C0 + n] = fma(k(-kc), z[C0 + n], f_spring) * k(inv_rc);
+        }
+        if s_creep == 1.0 {
+            f_spring
+        } else {
+            kms * fma(k(-s_creep), x_creep, x)
+        }
     };
 
     // Acoustic load: pressure pushing the cone outwards, and the radiated dq/dt.

@@ -468,6 +468,7 @@ pub fn effect_params(map: &mut ParamMap, effect: Effect) -> Vec<Param> {
         Effect::Creep => {
             let k0 = map.base.kms.rest();
             let creep = map.base.creep.get_or_insert(Creep {
+                form: crate::model::CreepForm::SeriesKelvinVoigt,
                 elements: Vec::new(),
             });
             if creep.elements.is_empty() {

@@ -105,14 +105,21 @@ pub fn preset_toml(s: &Speaker, polys: &KnownPolys, note: &str) -> String {
     );
     if let Some(c) = &s.creep {
         if !c.elements.is_empty() {
-            let _ = writeln!(out, "\n[creep]\nelements = [");
+            let _ = writeln!(out, "\n[creep]\nform = \"{}\"\nelements = [", c.form.key());
             for e in &c.elements {
-                let _ = writeln!(
-                    out,
-                    "  {{ compliance_ratio = {:e}, time_constant_s = {:e} }},",
-                    s.kms.rest() / e.k_n_per_m,
-                    e.r_kg_per_s / e.k_n_per_m
-                );
+                let tau = e.r_kg_per_s / e.k_n_per_m;
+                let _ = match c.form {
+                    crate::model::CreepForm::SeriesKelvinVoigt => writeln!(
+                        out,
+                        "  {{ compliance_ratio = {:e}, time_constant_s = {tau:e} }},",
+                        s.kms.rest() / e.k_n_per_m
+                    ),
+                    crate::model::CreepForm::ParallelMaxwell => writeln!(
+                        out,
+                        "  {{ k_n_per_m = {:e}, time_constant_s = {tau:e} }},",
+                        e.k_n_per_m
+                    ),
+                };
             }
             let _ = writeln!(out, "]");
         }

@@ -261,6 +261,59 @@ impl Curve {
         }
     }
 
+    /// The polynomial coefficients (ascending powers of x in m) when the curve is a polynomial
+    /// (a constant is one of degree 0).
+    pub fn polynomial_coeffs(&self) -> Option<&[f64]> {
+        match &self.shape {
+            Shape::Polynomial(c) => Some(c),
+            Shape::Table { .. } => None,
+        }
+    }
+
+    /// The knots `(x_m, values)` when the curve is a table.
+    pub fn table_points(&self) -> Option<(&[f64], &[f64])> {
+        match &self.shape {
+            Shape::Table { xs, ys, .. } => Some((xs, ys)),
+            Shape::Polynomial(_) => None,
+        }
+    }
+
+    /// This curve plus the polynomial `add` (ascending powers of x in m), in the curve's own
+    /// family: a polynomial stays a polynomial over its range (degree the larger of the two), a
+    /// table adds `add` at its knots, a constant becomes a polynomial over `range_m`. With
+    /// `add` all zero the result equals `self`. The "positive" mark is kept.
+    pub fn plus_polynomial(&self, add: &[f64], range_m: (f64, f64)) -> Curve {
+        if add.iter().all(|a| *a == 0.0) {
+            return self.clone();
+        }
+        let out = match &self.shape {
+            Shape::Polynomial(c) => {
+                let n = c.len().max(add.len());
+                let sum: Vec<f64> = (0..n)
+                    .map(|k| c.get(k).copied().unwrap_or(0.0) + add.get(k).copied().unwrap_or(0.0))
+                    .collect();
+                let range = if self.is_constant() {
+                    range_m
+                } else {
+                    self.range_m()
+                };
+                Curve::polynomial(sum, range)
+            }
+            Shape::Table { xs, ys, .. } => {
+                let ys = xs
+                    .iter()
+                    .zip(ys)
+                    .map(|(x, y)| y + horner_with_slope(add, *x).0)
+                    .collect();
+                Curve::table(xs.clone(), ys)
+            }
+        };
+        Curve {
+            positive: self.positive,
+            ..out
+        }
+    }
+
     /// Minimum and maximum of the value over the data range (sampled densely; for a constant
     /// the value itself).
     pub fn min_max_in_range(&self) -> (f64, f64) {

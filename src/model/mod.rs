@@ -2,6 +2,7 @@
 
 pub mod curve;
 pub mod effects;
+pub mod model_json;
 pub mod preset;
 pub mod speaker;
 
@@ -9,6 +10,7 @@ pub use curve::Curve;
 pub use effects::{Effect, Strengths, EFFECT_COUNT};
 pub use preset::PresetError;
 pub use speaker::{
-    Chamber, Creep, CreepElement, Enclosure, Invalid, Port, Speaker, Thermal, AIR_DENSITY_KG_M3,
-    GAMMA_AIR, MAX_MIC_DISTANCE_M, PLAUSIBLE_RANGES, SPEED_OF_SOUND_M_S, STATIC_PRESSURE_PA,
+    Chamber, Creep, CreepElement, CreepForm, Enclosure, Invalid, Port, Speaker, Thermal,
+    AIR_DENSITY_KG_M3, GAMMA_AIR, MAX_MIC_DISTANCE_M, PLAUSIBLE_RANGES, SPEED_OF_SOUND_M_S,
+    STATIC_PRESSURE_PA,
 };

@@ -6,8 +6,9 @@
 //! and in `presets/driver-a.toml`.
 
 use super::curve::Curve;
+use super::effects::{Effect, Strengths};
 use super::speaker::{
-    Chamber, Creep, CreepElement, Enclosure, Port, Speaker, Thermal, ALPHA_COPPER_PER_K,
+    Chamber, Creep, CreepElement, CreepForm, Enclosure, Port, Speaker, Thermal, ALPHA_COPPER_PER_K,
 };
 use serde::Deserialize;
 use std::fmt;
@@ -46,6 +47,9 @@ struct PresetFile {
     #[serde(default)]
     #[allow(dead_code)]
     note: Option<String>,
+    /// Effects switched off in this model (keys as `--effects`); every other effect is on.
+    #[serde(default)]
+    effects_off: Vec<String>,
     driver: DriverSection,
     bl: Option<CurveSpec>,
     kms: Option<CurveSpec>,
@@ -137,13 +141,18 @@ struct CreepSection {
     /// Knudsen–Jensen `C(f) = C0·(1 − λ·log10(f/fs))`, approximated by three elements.
     lambda: Option<f64>,
     elements: Option<Vec<CreepElementSpec>>,
+    /// `series_kelvin_voigt` (default, `compliance_ratio` + `time_constant_s` per element) or
+    /// `parallel_maxwell` (`k_n_per_m` + `time_constant_s` per branch).
+    form: Option<String>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CreepElementSpec {
-    /// Added DC compliance relative to Cms(0).
-    compliance_ratio: f64,
+    /// Series Kelvin–Voigt: added DC compliance relative to Cms(0).
+    compliance_ratio: Option<f64>,
+    /// Parallel Maxwell: the branch's spring (N/m), the stiffness it adds well above its corner.
+    k_n_per_m: Option<f64>,
     /// Time constant R/K (s).
     time_constant_s: f64,
 }
@@ -238,6 +247,28 @@ impl Speaker {
 
     /// Parses preset text; `origin` names it in errors.
     pub fn from_preset_str(text: &str, origin: &str) -> Result<Speaker, PresetError> {
+        Ok(Speaker::from_preset_str_with_strengths(text, origin)?.0)
+    }
+
+    /// Loads a preset file with the strengths it states: every effect on except those in
+    /// its `effects_off` list.
+    pub fn from_preset_file_with_strengths(
+        path: &Path,
+    ) -> Result<(Speaker, Strengths), PresetError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| PresetError {
+            file: origin.clone(),
+            field: String::new(),
+            reason: format!("cannot read the preset: {e}"),
+        })?;
+        Speaker::from_preset_str_with_strengths(&text, &origin)
+    }
+
+    /// Parses preset text and its strengths (see [`Speaker::from_preset_file_with_strengths`]).
+    pub fn from_preset_str_with_strengths(
+        text: &str,
+        origin: &str,
+    ) -> Result<(Speaker, Strengths), PresetError> {
         let ctx = Ctx { file: origin };
         let file: PresetFile = toml::from_str(text).map_err(|e| {
             let msg = e.message().to_string();
@@ -256,7 +287,17 @@ impl Speaker {
                 .unwrap_or_default();
             ctx.err(&field, format!("{msg}{at}"))
         })?;
-        build(&ctx, file)
+        let mut st = Strengths::all();
+        for (k, key) in file.effects_off.iter().enumerate() {
+            let e = Effect::from_key(key).ok_or_else(|| {
+                ctx.err(
+                    &format!("effects_off[{k}]"),
+                    format!("`{key}` is not an effect key"),
+                )
+            })?;
+            st.set(e, 0.0);
+        }
+        Ok((build(&ctx, file)?, st))
     }
 }
 
@@ -762,10 +803,37 @@ fn compliance_to_stiffness(ctx: &Ctx, c: &Curve) -> Result<Curve, PresetError> {
 }
 
 fn creep_from(ctx: &Ctx, c: &CreepSection, kms0: f64, fs_hz: f64) -> Result<Creep, PresetError> {
-    let element = |ratio: f64, tau: f64, field: &str| -> Result<CreepElement, PresetError> {
-        let ratio = ctx.pos(&format!("{field}.compliance_ratio"), ratio)?;
-        let tau = ctx.pos(&format!("{field}.time_constant_s"), tau)?;
-        let k = kms0 / ratio;
+    let form = match c.form.as_deref() {
+        None | Some("series_kelvin_voigt") => CreepForm::SeriesKelvinVoigt,
+        Some("parallel_maxwell") => CreepForm::ParallelMaxwell,
+        Some(other) => {
+            return Err(ctx.err(
+                "creep.form",
+                format!("`{other}` is not `series_kelvin_voigt` or `parallel_maxwell`"),
+            ))
+        }
+    };
+    let element = |e: &CreepElementSpec, field: &str| -> Result<CreepElement, PresetError> {
+        let tau = ctx.pos(&format!("{field}.time_constant_s"), e.time_constant_s)?;
+        let k =
+            match (form, e.compliance_ratio, e.k_n_per_m) {
+                (CreepForm::SeriesKelvinVoigt, Some(ratio), None) => {
+                    kms0 / ctx.pos(&format!("{field}.compliance_ratio"), ratio)?
+                }
+                (CreepForm::ParallelMaxwell, None, Some(k)) => {
+                    ctx.pos(&format!("{field}.k_n_per_m"), k)?
+                }
+                (CreepForm::SeriesKelvinVoigt, ..) => return Err(ctx.err(
+                    field,
+                    "a series Kelvin–Voigt element needs `compliance_ratio` (and no `k_n_per_m`)",
+                )),
+                (CreepForm::ParallelMaxwell, ..) => {
+                    return Err(ctx.err(
+                        field,
+                        "a parallel Maxwell branch needs `k_n_per_m` (and no `compliance_ratio`)",
+                    ))
+                }
+            };
         Ok(CreepElement {
             k_n_per_m: k,
             r_kg_per_s: k * tau,
@@ -773,6 +841,12 @@ fn creep_from(ctx: &Ctx, c: &CreepSection, kms0: f64, fs_hz: f64) -> Result<Cree
     };
     let elements = match (c.lambda, &c.elements) {
         (Some(lambda), None) => {
+            if form != CreepForm::SeriesKelvinVoigt {
+                return Err(ctx.err(
+                    "creep.lambda",
+                    "`lambda` builds series Kelvin–Voigt elements; give `elements` for `parallel_maxwell`",
+                ));
+            }
             // One element per decade below fs, corner frequencies fs/√10, fs/10^1.5, fs/10^2.5,
             // each adding λ·Cms(0): the compliance then rises by about λ·Cms(0) per decade
             // towards low frequencies, Knudsen & Jensen's law (JAES 1993), over three decades.
@@ -781,8 +855,11 @@ fn creep_from(ctx: &Ctx, c: &CreepSection, kms0: f64, fs_hz: f64) -> Result<Cree
                 .map(|k| {
                     let f_corner = fs_hz / 10f64.powf(k as f64 + 0.5);
                     element(
-                        lambda,
-                        1.0 / (2.0 * std::f64::consts::PI * f_corner),
+                        &CreepElementSpec {
+                            compliance_ratio: Some(lambda),
+                            k_n_per_m: None,
+                            time_constant_s: 1.0 / (2.0 * std::f64::consts::PI * f_corner),
+                        },
                         "creep",
                     )
                 })
@@ -791,17 +868,11 @@ fn creep_from(ctx: &Ctx, c: &CreepSection, kms0: f64, fs_hz: f64) -> Result<Cree
         (None, Some(list)) => list
             .iter()
             .enumerate()
-            .map(|(k, e)| {
-                element(
-                    e.compliance_ratio,
-                    e.time_constant_s,
-                    &format!("creep.elements[{k}]"),
-                )
-            })
+            .map(|(k, e)| element(e, &format!("creep.elements[{k}]")))
             .collect::<Result<Vec<_>, _>>()?,
         _ => return Err(ctx.err("creep", "give either `lambda` or `elements`")),
     };
-    Ok(Creep { elements })
+    Ok(Creep { form, elements })
 }
 
 fn enclosure_from(ctx: &Ctx, e: &EnclosureSection) -> Result<Enclosure, PresetError> {

@@ -55,10 +55,9 @@ pub struct Thermal {
     pub alpha_per_k: f64,
 }
 
-/// One visco-elastic (Kelvin–Voigt) creep element in series with the suspension: a spring
-/// `k_n_per_m` parallel to a dashpot `r_kg_per_s`. Its deflection `x_c` obeys
-/// `K·x_c + R·dx_c/dt = F_susp` with `F_susp = Kms(x)·(x − Σ x_c)`; at DC it adds the
-/// compliance `1/K`, above `K/(2πR)` it is locked.
+/// One visco-elastic creep element: a spring `k_n_per_m` and a dashpot `r_kg_per_s`, joined
+/// as [`CreepForm`] says (Kelvin–Voigt in series with the suspension, or Maxwell in parallel
+/// with it).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CreepElement {
     /// Spring stiffness (N/m).
@@ -70,10 +69,40 @@ pub struct CreepElement {
 /// Maximum number of creep elements the engine integrates.
 pub const MAX_CREEP_ELEMENTS: usize = 3;
 
-/// Suspension creep: up to [`MAX_CREEP_ELEMENTS`] Kelvin–Voigt elements.
+/// How the creep elements connect to the suspension stiffness Kms(x). Both are linear
+/// visco-elastic chains that can represent the same small-signal creep (a Prony series);
+/// they differ in how the nonlinear Kms(x) acts on the creeping part.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CreepForm {
+    /// Kelvin–Voigt elements (spring ∥ dashpot) in series with the suspension:
+    /// `F = Kms(x)·(x − Σx_c)`, `K_k·x_ck + R_k·dx_ck/dt = F`. At DC each adds the compliance
+    /// `1/K_k`; above `K_k/(2πR_k)` it is locked.
+    #[default]
+    SeriesKelvinVoigt,
+    /// Maxwell elements (spring in series with a dashpot) in parallel with Kms(x):
+    /// `F = Kms(x)·x + Σ K_k·(x − x_ck)`, `R_k·dx_ck/dt = K_k·(x − x_ck)`. At DC they relax
+    /// (stiffness Kms(x)); above `K_k/(2πR_k)` each adds the stiffness `K_k`. This is the
+    /// generalised Maxwell form that the Knudsen–Jensen LOG law is usually fitted with (three
+    /// branches a decade apart), and the form of the independent solver's hidden-creep case.
+    ParallelMaxwell,
+}
+
+impl CreepForm {
+    /// Key in presets: `series_kelvin_voigt` or `parallel_maxwell`.
+    pub fn key(self) -> &'static str {
+        match self {
+            CreepForm::SeriesKelvinVoigt => "series_kelvin_voigt",
+            CreepForm::ParallelMaxwell => "parallel_maxwell",
+        }
+    }
+}
+
+/// Suspension creep: up to [`MAX_CREEP_ELEMENTS`] visco-elastic elements.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Creep {
-    /// The elements, each with its own time constant.
+    /// How the elements connect to Kms(x).
+    pub form: CreepForm,
+    /// The elements, each with its own time constant `R/K`.
     pub elements: Vec<CreepElement>,
 }
 

@@ -400,6 +400,7 @@ pub fn initial_guess(data: &SmallSignalData, bands: &FitBands) -> Result<LinearM
         kms_n_per_m: ws * ws * mms,
         rms_kg_per_s: rms,
         creep: Vec::new(),
+        creep_parallel: Vec::new(),
         sd_m2: data.sd_m2.unwrap_or(0.0),
         enclosure: crate::model::Enclosure::InfiniteBaffle,
     };
@@ -543,6 +544,7 @@ mod tests {
                 kms_n_per_m: 12.0e3,
                 rms_kg_per_s: 1.6,
                 creep: Vec::new(),
+                creep_parallel: Vec::new(),
                 sd_m2: 0.0,
                 enclosure: crate::model::Enclosure::InfiniteBaffle,
             },

@@ -265,6 +265,7 @@ impl KlippelTs {
             rms_kg_per_s: 1.0
                 / (2.0 * std::f64::consts::PI * self.fs_hz * self.cms_m_per_n * self.qms),
             creep: Vec::new(),
+            creep_parallel: Vec::new(),
             sd_m2: self.sd_m2.unwrap_or(0.0),
             enclosure: Enclosure::InfiniteBaffle,
         }

@@ -19,7 +19,7 @@
 //! This is an independent argument from the time-domain engine (RK4 over the state equations):
 //! tests/engine_small_signal.rs checks one against the other.
 
-use crate::model::{Chamber, Creep, CreepElement, Curve, Enclosure, Port, Speaker};
+use crate::model::{Chamber, Creep, CreepElement, CreepForm, Curve, Enclosure, Port, Speaker};
 use nalgebra::Complex;
 use std::f64::consts::PI;
 
@@ -50,6 +50,8 @@ pub struct LinearModel {
     pub rms_kg_per_s: f64,
     /// Creep elements in series with the suspension (empty = no creep).
     pub creep: Vec<CreepElement>,
+    /// Creep branches (Maxwell) in parallel with the suspension (empty = none).
+    pub creep_parallel: Vec<CreepElement>,
     /// Effective radiating area Sd (m²); used only by an enclosure.
     pub sd_m2: f64,
     /// Acoustic load.
@@ -122,7 +124,16 @@ impl LinearModel {
             mms_kg: s.mms_kg,
             kms_n_per_m: s.kms.rest(),
             rms_kg_per_s: s.rms_kg_per_s,
-            creep: s.creep.as_ref().map_or(Vec::new(), |c| c.elements.clone()),
+            creep: s
+                .creep
+                .as_ref()
+                .filter(|c| c.form == CreepForm::SeriesKelvinVoigt)
+                .map_or(Vec::new(), |c| c.elements.clone()),
+            creep_parallel: s
+                .creep
+                .as_ref()
+                .filter(|c| c.form == CreepForm::ParallelMaxwell)
+                .map_or(Vec::new(), |c| c.elements.clone()),
             sd_m2: s.sd_m2,
             enclosure: s.enclosure.clone(),
         }
@@ -131,6 +142,7 @@ impl LinearModel {
     /// The same model without creep (what the engine runs with the creep effect off).
     pub fn without_creep(mut self) -> LinearModel {
         self.creep.clear();
+        self.creep_parallel.clear();
         self
     }
 
@@ -148,9 +160,17 @@ impl LinearModel {
         s.le_i = Curve::constant(1.0);
         s.mms_kg = self.mms_kg;
         s.rms_kg_per_s = self.rms_kg_per_s;
-        s.creep = (!self.creep.is_empty()).then(|| Creep {
-            elements: self.creep.clone(),
-        });
+        s.creep = if !self.creep.is_empty() {
+            Some(Creep {
+                form: CreepForm::SeriesKelvinVoigt,
+                elements: self.creep.clone(),
+            })
+        } else {
+            (!self.creep_parallel.is_empty()).then(|| Creep {
+                form: CreepForm::ParallelMaxwell,
+                elements: self.creep_parallel.clone(),
+            })
+        };
         if self.sd_m2 > 0.0 {
             s.sd_m2 = self.sd_m2;
         }
@@ -173,7 +193,9 @@ impl LinearModel {
         2.0 * PI * self.fs_hz() * self.mms_kg / self.rms_kg_per_s
     }
 
-    /// Suspension stiffness with the creep elements in series, `K(s)` (N/m, complex).
+    /// Suspension stiffness with the creep elements, `K(s)` (N/m, complex): the series
+    /// Kelvin–Voigt elements add compliances `1/(K_k + s·R_k)`, the parallel Maxwell branches
+    /// stiffnesses `K_k·s·R_k/(K_k + s·R_k)`.
     pub fn stiffness(&self, s: C64) -> C64 {
         let compliance = self
             .creep
@@ -181,7 +203,9 @@ impl LinearModel {
             .fold(C64::new(1.0 / self.kms_n_per_m, 0.0), |acc, e| {
                 acc + (s * e.r_kg_per_s + e.k_n_per_m).inv()
             });
-        compliance.inv()
+        self.creep_parallel.iter().fold(compliance.inv(), |acc, e| {
+            acc + e.k_n_per_m * s * e.r_kg_per_s / (s * e.r_kg_per_s + e.k_n_per_m)
+        })
     }
 
     /// Mechanical impedance `Zm(s)` seen by the force Bl·i, box included (N·s/m).
@@ -231,6 +255,7 @@ mod tests {
             kms_n_per_m: 10.7e3,
             rms_kg_per_s: 2.6,
             creep: Vec::new(),
+            creep_parallel: Vec::new(),
             sd_m2: 0.02,
             enclosure: Enclosure::InfiniteBaffle,
         }
@@ -255,6 +280,7 @@ mod tests {
     fn creep_adds_its_compliance_at_dc_and_locks_at_high_frequency() {
         let m = LinearModel {
             creep: knudsen_jensen_creep(0.1, 10.7e3, 155.0),
+            creep_parallel: Vec::new(),
             ..driver()
         };
         let k_dc = m.stiffness(C64::new(0.0, 2.0 * PI * 1e-5));
