@@ -16,6 +16,7 @@ pub mod noise;
 pub mod report;
 pub mod run;
 pub mod segments;
+pub mod summary;
 
 use serde::Serialize;
 

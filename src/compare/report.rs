@@ -1,14 +1,18 @@
 //! Report output: a self-contained HTML page with inline SVG plots (overlays
 //! of measured and predicted signals and spectra, residuals, error tables).
-//! JSON output is the serde form of the report structs.
+//! The plots are drawn by the `report::plot` stack; text is escaped by
+//! `report::html::escape`. JSON output is the serde form of the report structs.
 
+use crate::report::html::escape;
+use crate::report::plot::{self, LegendPlace, Look, PlotSpec, Scale};
+use plotters::style::RGBColor;
 use std::fmt::Write;
 
 /// One line of a plot.
 pub struct Series<'a> {
-    /// Legend text.
+    /// Legend text; empty: no legend entry.
     pub label: &'a str,
-    /// CSS colour.
+    /// CSS colour, `#rgb` or `#rrggbb`.
     pub color: &'a str,
     /// Points (x, y).
     pub points: Vec<(f64, f64)>,
@@ -24,12 +28,6 @@ pub struct Axes<'a> {
     pub y_label: &'a str,
     /// Logarithmic x axis.
     pub log_x: bool,
-}
-
-fn esc(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
 }
 
 /// Thin a series to at most `max_points` (min/max per bucket keeps peaks).
@@ -60,143 +58,77 @@ pub fn thin(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
     out
 }
 
-/// An SVG line plot, 720×280 px.
+/// Size of the compare report's plots, pixels (wide and low: several per channel).
+pub const COMPARE_PLOT_PX: (u32, u32) = (900, 400);
+
+/// A line plot as inline SVG, drawn by the `report::plot` stack (plotters): ticks on round
+/// values, labels precise enough to differ, the legend in a strip below the data. A plot
+/// without finite data becomes a one-line note naming it.
 pub fn svg_plot(axes: &Axes<'_>, series: &[Series<'_>]) -> String {
-    let (w, h, ml, mr, mt, mb) = (720.0, 280.0, 64.0, 12.0, 24.0, 40.0);
-    let tx = |x: f64| if axes.log_x { x.max(1e-12).log10() } else { x };
-    let pts: Vec<(f64, f64)> = series
-        .iter()
-        .flat_map(|s| s.points.iter().copied())
-        .filter(|p| p.0.is_finite() && p.1.is_finite() && (!axes.log_x || p.0 > 0.0))
-        .collect();
-    let mut svg = String::new();
-    let _ = write!(
-        svg,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11"><rect width="{w}" height="{h}" fill="white"/><text x="{ml}" y="15" font-size="13">{}</text>"#,
-        esc(axes.title)
-    );
-    if pts.is_empty() {
-        svg.push_str("<text x=\"300\" y=\"140\">no data</text></svg>");
-        return svg;
-    }
-    let (mut x0, mut x1, mut y0, mut y1) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for p in &pts {
-        x0 = x0.min(tx(p.0));
-        x1 = x1.max(tx(p.0));
-        y0 = y0.min(p.1);
-        y1 = y1.max(p.1);
-    }
-    if x1 <= x0 {
-        x1 = x0 + 1.0;
-    }
-    if y1 <= y0 {
-        y1 = y0 + 1.0;
-    }
-    let pad = 0.05 * (y1 - y0);
-    let (y0, y1) = (y0 - pad, y1 + pad);
-    let px = |x: f64| ml + (tx(x) - x0) / (x1 - x0) * (w - ml - mr);
-    let py = |y: f64| mt + (y1 - y) / (y1 - y0) * (h - mt - mb);
-    let _ = write!(
-        svg,
-        r##"<rect x="{ml}" y="{mt}" width="{}" height="{}" fill="none" stroke="#888"/>"##,
-        w - ml - mr,
-        h - mt - mb
-    );
-    // Ticks: 5 on y, decades (log) or 5 (linear) on x.
-    for k in 0..=4 {
-        let y = y0 + (y1 - y0) * k as f64 / 4.0;
-        let _ = write!(
-            svg,
-            r##"<line x1="{ml}" x2="{}" y1="{py}" y2="{py}" stroke="#eee"/><text x="{}" y="{}" text-anchor="end">{}</text>"##,
-            w - mr,
-            ml - 4.0,
-            py(y) + 4.0,
-            fmt_tick(y),
-            py = py(y)
-        );
-    }
-    let xticks: Vec<f64> = if axes.log_x {
-        (x0.floor() as i32..=x1.ceil() as i32)
-            .map(|e| 10f64.powi(e))
-            .filter(|v| tx(*v) >= x0 && tx(*v) <= x1)
-            .collect()
-    } else {
-        (0..=4).map(|k| x0 + (x1 - x0) * k as f64 / 4.0).collect()
+    let spec = PlotSpec {
+        title: axes.title.to_string(),
+        x_label: axes.x_label.to_string(),
+        y_label: axes.y_label.to_string(),
+        x_scale: if axes.log_x {
+            Scale::Log
+        } else {
+            Scale::Linear
+        },
+        y_scale: Scale::Linear,
+        markers: Vec::new(),
     };
-    for x in xticks {
-        let _ = write!(
-            svg,
-            r##"<line x1="{px}" x2="{px}" y1="{mt}" y2="{}" stroke="#eee"/><text x="{px}" y="{}" text-anchor="middle">{}</text>"##,
-            h - mb,
-            h - mb + 14.0,
-            fmt_tick(x),
-            px = px(x)
-        );
-    }
-    let _ = write!(
-        svg,
-        r#"<text x="{}" y="{}" text-anchor="middle">{}</text><text x="12" y="{}" transform="rotate(-90 12 {})" text-anchor="middle">{}</text>"#,
-        (ml + w - mr) / 2.0,
-        h - 6.0,
-        esc(axes.x_label),
-        (mt + h - mb) / 2.0,
-        (mt + h - mb) / 2.0,
-        esc(axes.y_label)
-    );
-    for (i, s) in series.iter().enumerate() {
-        let mut d = String::new();
-        for p in s
-            .points
-            .iter()
-            .filter(|p| p.0.is_finite() && p.1.is_finite() && (!axes.log_x || p.0 > 0.0))
-        {
-            let _ = write!(d, "{:.1},{:.1} ", px(p.0), py(p.1));
+    let look = Look {
+        colors: series.iter().map(|s| css_color(s.color)).collect(),
+        legend: LegendPlace::Below,
+    };
+    let lines: Vec<plot::Series> = series
+        .iter()
+        .map(|s| plot::Series {
+            label: s.label.to_string(),
+            points: s.points.clone(),
+            dashed: false,
+        })
+        .collect();
+    match plot::render_svg_sized(&spec, &look, &lines, COMPARE_PLOT_PX) {
+        Ok(svg) => {
+            let start = svg.find("<svg").unwrap_or(0);
+            svg[start..].to_string()
         }
-        let _ = write!(
-            svg,
-            r#"<polyline fill="none" stroke="{}" stroke-width="1.2" points="{d}"/><text x="{}" y="{}" fill="{}">{}</text>"#,
-            s.color,
-            w - mr - 150.0,
-            mt + 14.0 + 13.0 * i as f64,
-            s.color,
-            esc(s.label)
-        );
+        Err(e) => format!("<p class=\"nodata\">{}</p>", escape(&e.to_string())),
     }
-    svg.push_str("</svg>");
-    svg
 }
 
-fn fmt_tick(v: f64) -> String {
-    let a = v.abs();
-    if a == 0.0 {
-        "0".into()
-    } else if !(1e-3..1e5).contains(&a) {
-        format!("{v:.1e}")
-    } else if a >= 100.0 {
-        format!("{v:.0}")
-    } else if a >= 1.0 {
-        format!("{v:.1}")
-    } else {
-        format!("{v:.3}")
-    }
+/// A CSS colour `#rgb` or `#rrggbb` as RGB; anything else is mid grey.
+pub fn css_color(css: &str) -> RGBColor {
+    let hex = css.trim().trim_start_matches('#');
+    let digit = |i: usize| u8::from_str_radix(hex.get(i..i + 1)?, 16).ok();
+    let byte = |i: usize| u8::from_str_radix(hex.get(i..i + 2)?, 16).ok();
+    let rgb = match hex.len() {
+        3 => digit(0)
+            .zip(digit(1))
+            .zip(digit(2))
+            .map(|((r, g), b)| (r * 17, g * 17, b * 17)),
+        6 => byte(0)
+            .zip(byte(2))
+            .zip(byte(4))
+            .map(|((r, g), b)| (r, g, b)),
+        _ => None,
+    };
+    let (r, g, b) = rgb.unwrap_or((128, 128, 128));
+    RGBColor(r, g, b)
 }
 
 /// An HTML table from a header and rows of cells (escaped).
 pub fn html_table(header: &[&str], rows: &[Vec<String>]) -> String {
     let mut s = String::from("<table><tr>");
     for h in header {
-        let _ = write!(s, "<th>{}</th>", esc(h));
+        let _ = write!(s, "<th>{}</th>", escape(h));
     }
     s.push_str("</tr>");
     for r in rows {
         s.push_str("<tr>");
         for c in r {
-            let _ = write!(s, "<td>{}</td>", esc(c));
+            let _ = write!(s, "<td>{}</td>", escape(c));
         }
         s.push_str("</tr>");
     }
@@ -208,7 +140,7 @@ pub fn html_table(header: &[&str], rows: &[Vec<String>]) -> String {
 pub fn html_page(title: &str, body: &str) -> String {
     format!(
         "<!doctype html><html><head><meta charset=\"utf-8\"><title>{t}</title><style>body{{font-family:sans-serif;max-width:980px;margin:2em auto}}table{{border-collapse:collapse;margin:0.5em 0}}td,th{{border:1px solid #ccc;padding:2px 8px;text-align:right}}th{{background:#f4f4f4}}.verdict{{font-size:1.2em;padding:0.6em;background:#f6f6e8;border-left:4px solid #aa4}}</style></head><body><h1>{t}</h1>{body}</body></html>",
-        t = esc(title)
+        t = escape(title)
     )
 }
 
@@ -233,5 +165,116 @@ mod tests {
         let t = thin(&pts, 200);
         assert!(t.len() <= 202);
         assert!(t.iter().any(|p| p.1 == 9.0));
+    }
+
+    /// (text, x, y) of every `<text>` element of an SVG made by plotters.
+    fn texts(svg: &str) -> Vec<(String, f64, f64)> {
+        let attr = |tag: &str, name: &str| -> f64 {
+            let key = format!(" {name}=\"");
+            tag.find(&key)
+                .and_then(|i| tag[i + key.len()..].split('"').next())
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(f64::NAN)
+        };
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|chunk| {
+                let (tag, rest) = chunk.split_once('>')?;
+                let (text, _) = rest.split_once("</text>")?;
+                Some((text.trim().to_string(), attr(tag, "x"), attr(tag, "y")))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_short_window_late_in_a_recording_has_distinct_round_ticks_and_the_legend_below() {
+        // 50 ms at 3.5 s, displacement in metres: the hand-written plot printed "3.5" five
+        // times and ticks at odd values.
+        let pts: Vec<(f64, f64)> = (0..2400)
+            .map(|i| {
+                let t = 3.5 + i as f64 / 48_000.0;
+                (
+                    t,
+                    0.0021 + 0.0013 * (2.0 * std::f64::consts::PI * 70.0 * t).sin(),
+                )
+            })
+            .collect();
+        let svg = svg_plot(
+            &Axes {
+                title: "measured vs predicted",
+                x_label: "time s",
+                y_label: "m",
+                log_x: false,
+            },
+            &[
+                Series {
+                    label: "measured",
+                    color: "#222",
+                    points: pts.clone(),
+                },
+                Series {
+                    label: "predicted",
+                    color: "#d33",
+                    points: pts.iter().map(|&(t, x)| (t, 0.9 * x)).collect(),
+                },
+            ],
+        );
+        let all = texts(&svg);
+        let ticks: Vec<(f64, f64)> = all
+            .iter()
+            .filter_map(|(s, _, y)| s.parse::<f64>().ok().map(|v| (v, *y)))
+            .collect();
+        let x_ticks: Vec<f64> = ticks.iter().map(|t| t.0).filter(|v| *v > 3.0).collect();
+        let y_ticks: Vec<f64> = ticks.iter().map(|t| t.0).filter(|v| *v < 1.0).collect();
+        assert!(x_ticks.len() >= 4 && y_ticks.len() >= 4, "{all:?}");
+        for axis in [&x_ticks, &y_ticks] {
+            let mut sorted = axis.to_vec();
+            sorted.sort_by(f64::total_cmp);
+            sorted.dedup();
+            assert_eq!(sorted.len(), axis.len(), "repeated tick labels: {axis:?}");
+            // Round values: equal steps of 1, 2 or 5 times a power of ten.
+            let step = sorted[1] - sorted[0];
+            let mantissa = step / 10f64.powf(step.log10().floor());
+            assert!(
+                [1.0, 2.0, 5.0, 10.0]
+                    .iter()
+                    .any(|m| (mantissa - m).abs() < 1e-6),
+                "step {step} in {sorted:?}"
+            );
+            for v in &sorted {
+                let k = v / step;
+                assert!(
+                    (k - k.round()).abs() < 1e-6,
+                    "{v} is not on a multiple of {step}"
+                );
+            }
+        }
+        let lowest_tick = ticks.iter().map(|t| t.1).fold(f64::MIN, f64::max);
+        for name in ["measured", "predicted"] {
+            let (_, _, y) = all
+                .iter()
+                .find(|(s, _, _)| s == name)
+                .expect("legend entry");
+            assert!(
+                *y > lowest_tick,
+                "legend {name} at y {y} is not below the axes"
+            );
+        }
+    }
+
+    #[test]
+    fn css_colours_parse() {
+        assert_eq!(css_color("#d33"), RGBColor(0xdd, 0x33, 0x33));
+        assert_eq!(css_color("#3366cc"), RGBColor(0x33, 0x66, 0xcc));
+        assert_eq!(css_color("red"), RGBColor(128, 128, 128));
+    }
+
+    #[test]
+    fn text_is_escaped_in_tables_and_pages() {
+        let t = html_table(&["a\"b"], &[vec!["<x> & \"y\"".into()]]);
+        assert!(t.contains("a&quot;b"));
+        assert!(t.contains("&lt;x&gt; &amp; &quot;y&quot;"));
+        let p = html_page("t\"<", "<p>body</p>");
+        assert!(p.contains("<title>t&quot;&lt;</title>"));
     }
 }

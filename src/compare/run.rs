@@ -10,6 +10,7 @@ use super::{
 use crate::engine::{render_offline, EngineError, Oversampling};
 use crate::fit::recording::{Channel, MicDistance, Recording};
 use crate::model::{Speaker, Strengths};
+use crate::report::html::escape;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -129,11 +130,16 @@ pub fn html_body(r: &CompareReport) -> String {
     let _ = write!(
         b,
         "<p>Model <b>{}</b> vs measurement <b>{}</b>, {:.2} s at {} Hz; {}.</p>",
-        r.model,
-        r.measurement,
+        escape(&r.model),
+        escape(&r.measurement),
         r.duration_s,
         r.sample_rate_hz,
-        mic_distance_text(&r.mic_distance)
+        escape(&mic_distance_text(&r.mic_distance))
+    );
+    let _ = write!(
+        b,
+        "<p class=\"verdict\">{}</p>",
+        escape(&super::summary::where_the_model_fails(&r.channels))
     );
     let rows: Vec<Vec<String>> = r
         .channels

@@ -114,7 +114,7 @@ impl Story {
             .enumerate()
             .map(|(i, s)| format!("{i}: {}", s.label))
             .collect();
-        let mut svg = svg_plot(
+        let svg = svg_plot(
             &Axes {
                 title: "watch the error fall (normalised RMS error per signal after each step)",
                 x_label: "step",
@@ -123,15 +123,10 @@ impl Story {
             },
             &series,
         );
-        // Step legend under the plot, as plain text lines.
-        let legend = labels.join(" · ");
-        svg = svg.replace(
-            "</svg>",
-            &format!(
-                "<text x=\"64\" y=\"276\" font-size=\"9\">{}</text></svg>",
-                legend.replace('&', "&amp;").replace('<', "&lt;")
-            ),
-        );
-        svg
+        // The steps, named under the plot.
+        format!(
+            "{svg}<p class=\"steps\">steps: {}</p>",
+            crate::report::html::escape(&labels.join(" · "))
+        )
     }
 }

@@ -52,6 +52,25 @@ pub struct PlotSpec {
     pub markers: Vec<(f64, String)>,
 }
 
+/// Where the legend goes.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum LegendPlace {
+    /// In the plot's upper right corner (over the data when the data reach there).
+    #[default]
+    UpperRight,
+    /// In a strip below the plot, off the data.
+    Below,
+}
+
+/// How a plot looks beyond what it shows: colours and the legend's place.
+#[derive(Clone, Debug, Default)]
+pub struct Look {
+    /// One colour per series, in order; empty: the paper's palette.
+    pub colors: Vec<RGBColor>,
+    /// The legend's place. Series with an empty label get no legend entry.
+    pub legend: LegendPlace,
+}
+
 /// Errors of plotting.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
@@ -184,6 +203,7 @@ fn draw_err<E: std::fmt::Debug>(spec: &PlotSpec) -> impl FnOnce(E) -> PlotError 
 fn draw_on<DB, XR, YR>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     spec: &PlotSpec,
+    look: &Look,
     series: &[Series],
     points: &[Vec<(f64, f64)>],
     x_range: XR,
@@ -198,13 +218,32 @@ where
     YR::CoordDescType: ValueFormatter<f64>,
 {
     root.fill(&WHITE).map_err(draw_err(spec))?;
-    let mut chart = ChartBuilder::on(&root)
+    let labelled: Vec<usize> = (0..series.len())
+        .filter(|&j| !series[j].label.is_empty())
+        .collect();
+    let (plot_area, legend_area) = match look.legend {
+        LegendPlace::Below if !labelled.is_empty() => {
+            let (_, h) = root.dim_in_pixel();
+            let (upper, lower) = root.split_vertically(h.saturating_sub(LEGEND_STRIP_PX));
+            (upper, Some(lower))
+        }
+        _ => (root.clone(), None),
+    };
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(&spec.title, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(48)
         .y_label_area_size(72)
         .build_cartesian_2d(x_range, y_range)
         .map_err(draw_err(spec))?;
+    let x_span = {
+        let r = chart.x_range();
+        r.end - r.start
+    };
+    let y_span = {
+        let r = chart.y_range();
+        r.end - r.start
+    };
     chart
         .configure_mesh()
         .x_desc(&spec.x_label)
@@ -212,8 +251,8 @@ where
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .light_line_style(RGBColor(235, 235, 235))
-        .x_label_formatter(&|v| tick_label(*v, spec.x_scale))
-        .y_label_formatter(&|v| tick_label(*v, spec.y_scale))
+        .x_label_formatter(&|v| axis_tick_label(*v, spec.x_scale, x_span))
+        .y_label_formatter(&|v| axis_tick_label(*v, spec.y_scale, y_span))
         .draw()
         .map_err(draw_err(spec))?;
     let (y_lo, y_hi) = {
@@ -252,11 +291,15 @@ where
             )))
             .map_err(draw_err(spec))?;
     }
+    let color_of = |j: usize| match look.colors.get(j) {
+        Some(c) => *c,
+        None => COLORS[j % COLORS.len()],
+    };
     for (j, (s, pts)) in series.iter().zip(points).enumerate() {
-        let color = COLORS[j % COLORS.len()];
+        let color = color_of(j);
         let style = ShapeStyle::from(&color).stroke_width(if s.dashed { 2 } else { 3 });
         let legend_style = style;
-        if s.dashed {
+        let drawn = if s.dashed {
             chart
                 .draw_series(DashedLineSeries::new(pts.clone(), 8, 5, style))
                 .map_err(draw_err(spec))?
@@ -264,25 +307,72 @@ where
             chart
                 .draw_series(LineSeries::new(pts.clone(), style))
                 .map_err(draw_err(spec))?
+        };
+        if legend_area.is_none() && !s.label.is_empty() {
+            drawn
+                .label(s.label.clone())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], legend_style));
         }
-        .label(s.label.clone())
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], legend_style));
     }
-    chart
-        .configure_series_labels()
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
-        .draw()
-        .map_err(draw_err(spec))?;
+    match &legend_area {
+        Some(area) => {
+            let entries: Vec<(&str, RGBColor, bool)> = labelled
+                .iter()
+                .map(|&j| (series[j].label.as_str(), color_of(j), series[j].dashed))
+                .collect();
+            draw_legend_strip(area, &entries).map_err(draw_err(spec))?;
+        }
+        None if !labelled.is_empty() => {
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 14))
+                .position(SeriesLabelPosition::UpperRight)
+                .draw()
+                .map_err(draw_err(spec))?;
+        }
+        None => {}
+    }
     root.present().map_err(draw_err(spec))?;
+    Ok(())
+}
+
+/// Height of the legend strip below a plot ([`LegendPlace::Below`]), pixels.
+pub const LEGEND_STRIP_PX: u32 = 40;
+
+/// The legend as one row of entries (a line sample, then the label) left to right, centred
+/// vertically in `area`.
+fn draw_legend_strip<DB>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    entries: &[(&str, RGBColor, bool)],
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>
+where
+    DB: DrawingBackend,
+{
+    let (_, h) = area.dim_in_pixel();
+    let y = h as i32 / 2;
+    let font = TextStyle::from(("sans-serif", 14).into_font());
+    let mut x = 84;
+    for (label, color, dashed) in entries {
+        let style = ShapeStyle::from(color).stroke_width(if *dashed { 2 } else { 3 });
+        if *dashed {
+            area.draw(&PathElement::new(vec![(x, y), (x + 8, y)], style))?;
+            area.draw(&PathElement::new(vec![(x + 14, y), (x + 24, y)], style))?;
+        } else {
+            area.draw(&PathElement::new(vec![(x, y), (x + 24, y)], style))?;
+        }
+        let (w, _) = area.estimate_text_size(label, &font)?;
+        area.draw(&Text::new(label.to_string(), (x + 30, y - 8), font.clone()))?;
+        x += 30 + w as i32 + 24;
+    }
     Ok(())
 }
 
 fn draw_any<DB>(
     root: DrawingArea<DB, plotters::coord::Shift>,
     spec: &PlotSpec,
+    look: &Look,
     series: &[Series],
 ) -> Result<(), PlotError>
 where
@@ -300,6 +390,7 @@ where
         (Scale::Log, Scale::Log) => draw_on(
             root,
             spec,
+            look,
             series,
             &points,
             (x0..x1).log_scale(),
@@ -308,6 +399,7 @@ where
         (Scale::Log, Scale::Linear) => draw_on(
             root,
             spec,
+            look,
             series,
             &points,
             (x0..x1).log_scale(),
@@ -316,25 +408,57 @@ where
         (Scale::Linear, Scale::Log) => draw_on(
             root,
             spec,
+            look,
             series,
             &points,
             lin(x0, x1),
             (y0..y1).log_scale(),
         ),
         (Scale::Linear, Scale::Linear) => {
-            draw_on(root, spec, series, &points, lin(x0, x1), lin(y0, y1))
+            draw_on(root, spec, look, series, &points, lin(x0, x1), lin(y0, y1))
         }
     }
 }
 
 /// The plot as an SVG document (for inline HTML).
 pub fn render_svg(spec: &PlotSpec, series: &[Series]) -> Result<String, PlotError> {
+    render_svg_with(spec, &Look::default(), series)
+}
+
+/// [`render_svg`] with colours and legend place of its own, `size_px` wide and high.
+pub fn render_svg_sized(
+    spec: &PlotSpec,
+    look: &Look,
+    series: &[Series],
+    size_px: (u32, u32),
+) -> Result<String, PlotError> {
     let mut buf = String::new();
     {
-        let root = SVGBackend::with_string(&mut buf, PLOT_SIZE_PX).into_drawing_area();
-        draw_any(root, spec, series)?;
+        let root = SVGBackend::with_string(&mut buf, size_px).into_drawing_area();
+        draw_any(root, spec, look, series)?;
     }
     Ok(buf)
+}
+
+/// [`render_svg`] with colours and legend place of its own.
+pub fn render_svg_with(
+    spec: &PlotSpec,
+    look: &Look,
+    series: &[Series],
+) -> Result<String, PlotError> {
+    render_svg_sized(spec, look, series, PLOT_SIZE_PX)
+}
+
+/// The plot as a PNG file at `path`, `size_px` wide and high.
+pub fn write_png(
+    path: &Path,
+    spec: &PlotSpec,
+    look: &Look,
+    series: &[Series],
+    size_px: (u32, u32),
+) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(path, size_px).into_drawing_area();
+    draw_any(root, spec, look, series)
 }
 
 /// Writes `<stem>.svg` and `<stem>.png`; returns the SVG text.
@@ -345,11 +469,13 @@ pub fn write_plot(stem: &Path, spec: &PlotSpec, series: &[Series]) -> Result<Str
         path: svg_path.display().to_string(),
         source,
     })?;
-    let png_path = stem.with_extension("png");
-    {
-        let root = BitMapBackend::new(&png_path, PLOT_SIZE_PX).into_drawing_area();
-        draw_any(root, spec, series)?;
-    }
+    write_png(
+        &stem.with_extension("png"),
+        spec,
+        &Look::default(),
+        series,
+        PLOT_SIZE_PX,
+    )?;
     Ok(svg)
 }
 
@@ -370,6 +496,30 @@ pub fn tick_label(v: f64, scale: Scale) -> String {
         return format!("{}k", trim(v / 1000.0));
     }
     trim(v)
+}
+
+/// A tick label on an axis spanning `span` (in axis units): on a log axis [`tick_label`]; on
+/// a linear axis enough decimals that neighbouring ticks (about a twentieth of the span
+/// apart, or more) never print alike, trailing zeros dropped.
+pub fn axis_tick_label(v: f64, scale: Scale, span: f64) -> String {
+    if scale == Scale::Log || !span.is_finite() || span <= 0.0 {
+        return tick_label(v, scale);
+    }
+    if v != 0.0 && v.abs() >= 1e5 {
+        return format!("{v:.0e}");
+    }
+    let decimals = (-(span / 20.0).log10()).ceil().clamp(0.0, 12.0) as usize;
+    let s = format!("{v:.decimals$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.')
+    } else {
+        &s
+    };
+    if s == "-0" {
+        "0".into()
+    } else {
+        s.to_string()
+    }
 }
 
 fn trim(v: f64) -> String {
