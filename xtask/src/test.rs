@@ -176,7 +176,7 @@ impl Report {
             eprintln!("  {:>8.1} s  {name}", d.as_secs_f64());
         }
         let mut binaries = self.binaries.clone();
-        binaries.sort_by(|a, b| b.1.cmp(&a.1));
+        binaries.sort_by_key(|b| std::cmp::Reverse(b.1));
         eprintln!("xtask: wall time per test binary, slowest first");
         for (name, d) in &binaries {
             eprintln!("  {:>8.1} s  {name}", d.as_secs_f64());
