@@ -182,3 +182,60 @@ fn a_bundle_without_response_and_bad_options_are_named() {
         "{err}"
     );
 }
+
+/// Data that cannot identify a model gets a named refusal from fit and diagnose, never a
+/// preset or a verdict (issue 11 item 7, issue 13 class 6): 0.05 s, one sample, zero voltage,
+/// an all-zero response, a response that is only noise.
+#[test]
+fn degenerate_data_is_refused_by_fit_and_diagnose_with_the_reason() {
+    use voicecoil::diagnose::synthetic::{self, Gauss, Imperfections};
+    use voicecoil::diagnose::{self, DiagnoseOptions};
+    use voicecoil::fit::recording::Mask;
+    use voicecoil::fit::{self, FitOptions, FitPlan};
+    use voicecoil::model::Strengths;
+    let truth = synthetic::test_driver();
+    let good = synthetic::standard_recording(
+        &truth,
+        Strengths::all(),
+        0.3,
+        1,
+        &Imperfections::default(),
+        3,
+    )
+    .unwrap();
+    let mut cases = Vec::new();
+    cases.push(("0.05 s", good.prefix(2400), "at least 0.25 s"));
+    cases.push(("one sample", good.prefix(1), "at least 0.25 s"));
+    let mut zero_u = good.clone();
+    zero_u.voltage.iter_mut().for_each(|v| *v = 0.0);
+    cases.push(("zero voltage", zero_u, "voltage is zero"));
+    let mut zero_i = good.clone();
+    zero_i.channels[0].1.iter_mut().for_each(|v| *v = 0.0);
+    cases.push(("all-zero current", zero_i, "current is zero"));
+    let mut noise = good.clone();
+    let mut g = Gauss::new(5);
+    noise.channels[1]
+        .1
+        .iter_mut()
+        .for_each(|v| *v = 1e-4 * g.sample());
+    cases.push(("displacement only noise", noise, "above its noise"));
+    for (what, rec, words) in cases {
+        let st = Strengths::all();
+        let e = fit::fit_staged(
+            &truth,
+            st,
+            &rec,
+            &Mask::all(rec.len(), 0),
+            &FitPlan::Linear,
+            &FitOptions::default(),
+            &|_, _| {},
+        )
+        .err()
+        .unwrap_or_else(|| panic!("fit accepted {what}"));
+        assert!(e.to_string().contains(words), "fit, {what}: {e}");
+        let e = diagnose::diagnose(&truth, st, &rec, &DiagnoseOptions::default(), &|_| {})
+            .err()
+            .unwrap_or_else(|| panic!("diagnose accepted {what}"));
+        assert!(e.to_string().contains(words), "diagnose, {what}: {e}");
+    }
+}

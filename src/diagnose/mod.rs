@@ -190,6 +190,7 @@ pub fn diagnose(
     model
         .validate()
         .map_err(|e| FitError::Model(e.to_string()))?;
+    fit::check_data(rec)?;
     let n = rec.len();
     let block = (opts.block_s * rec.sample_rate_hz) as usize;
     let train = Mask::alternating(n, block, 0, 0);

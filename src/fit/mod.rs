@@ -264,6 +264,58 @@ pub fn present_nonlinear_params(map: &mut ParamMap) -> Vec<Param> {
     out
 }
 
+/// Shortest recording a fit accepts, s: a few periods of a woofer's resonance plus the
+/// settling of its start transient.
+pub const MIN_DURATION_S: f64 = 0.25;
+
+/// A response channel must stand this far above its noise floor, dB.
+pub const MIN_SIGNAL_TO_NOISE_DB: f64 = 10.0;
+
+/// Refuses data that cannot identify a model, naming the reason: shorter than
+/// [`MIN_DURATION_S`], a voltage that is zero (no drive), a response channel that is zero
+/// everywhere or stands less than [`MIN_SIGNAL_TO_NOISE_DB`] above its own noise (silence),
+/// non-finite samples.
+pub fn check_data(rec: &Recording) -> Result<(), FitError> {
+    let bad = |m: String| Err(FitError::Measurement(format!("{}: {m}", rec.origin)));
+    let duration = rec.len() as f64 / rec.sample_rate_hz;
+    if duration.is_nan() || duration < MIN_DURATION_S {
+        return bad(format!(
+            "{duration:.3} s of data ({} samples): a fit needs at least {MIN_DURATION_S} s",
+            rec.len()
+        ));
+    }
+    let rms = |d: &[f64]| (d.iter().map(|v| v * v).sum::<f64>() / d.len().max(1) as f64).sqrt();
+    let u = rms(&rec.voltage);
+    if !u.is_finite() {
+        return bad("the voltage holds non-finite samples".into());
+    }
+    if u == 0.0 {
+        return bad("the voltage is zero everywhere: nothing drives the speaker".into());
+    }
+    let floors = excerpt::noise_floors_db(rec);
+    for ((c, d), floor) in rec.channels.iter().zip(floors) {
+        let r = rms(d);
+        if !r.is_finite() {
+            return bad(format!("the {} holds non-finite samples", c.key()));
+        }
+        if r == 0.0 {
+            return bad(format!(
+                "the measured {} is zero everywhere: no response to fit",
+                c.key()
+            ));
+        }
+        if let Some(f) = floor.filter(|f| *f > -MIN_SIGNAL_TO_NOISE_DB) {
+            return bad(format!(
+                "the measured {} stands only {:.1} dB above its noise (from the silences): \
+                 it holds no response to fit",
+                c.key(),
+                -f
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// A mask of the small-signal part: samples of the segments whose RMS
 /// voltage is at most half the loudest one (intersected with `mask`);
 /// `None` when the recording has a single level.
@@ -604,6 +656,7 @@ pub fn fit_staged(
     start
         .validate()
         .map_err(|e| FitError::Model(e.to_string()))?;
+    check_data(rec)?;
     let cfg = engine_config(rec.sample_rate_hz, opts.oversampling);
     let (range, i_peak) = covered_range(start, strengths, rec, &cfg)?;
     let mut stages = Vec::new();
