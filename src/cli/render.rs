@@ -276,7 +276,24 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         (None, None) => return Err("give --stimulus TEXT or --input FILE.wav".into()),
     };
     let mut summary = Summary::new(&speaker, rate);
-    let source = |buf: &mut [f32]| drive.fill(buf);
+    let mut done = 0usize;
+    // Every drive sample is checked as it streams in (NaN or beyond the engine's clip is
+    // refused, naming the sample), as `render_checked` does for a drive held in memory.
+    let mut read = 0usize;
+    let source = |buf: &mut [f32]| {
+        let n = drive.fill(buf)?;
+        if let Err(voicecoil::engine::EngineError::InvalidDrive { sample, volts }) =
+            voicecoil::engine::check_drive(&buf[..n])
+        {
+            return Err(voicecoil::engine::EngineError::InvalidDrive {
+                sample: read + sample,
+                volts,
+            }
+            .to_string());
+        }
+        read += n;
+        Ok(n)
+    };
     if a.wav_only {
         let pick: fn(&Frame) -> f64 = match a.signal {
             SignalChoice::Pressure => |f| f.pressure,
@@ -289,7 +306,7 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         let mut w = ListeningWavWriter::create(&a.out, rate, true).map_err(|e| e.to_string())?;
         let mut block = Vec::new();
         render_stream(&mut p, source, |p, frames: &[Frame]| {
-            diverged(p)?;
+            diverged(p, &mut done, frames.len(), rate)?;
             summary.observe(frames);
             block.clear();
             block.extend(frames.iter().map(|f| pick(f) as f32));
@@ -312,7 +329,7 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         )
         .map_err(|e| e.to_string())?;
         render_stream(&mut p, source, |p, frames: &[Frame]| {
-            diverged(p)?;
+            diverged(p, &mut done, frames.len(), rate)?;
             summary.observe(frames);
             frames
                 .iter()
@@ -333,13 +350,25 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
 }
 
 /// An error once the processor has had to reset a diverging state: the render stops (the
-/// output is not committed, an older file stays as it was) and the exit status says so.
-fn diverged(p: &voicecoil::engine::Processor) -> Result<(), String> {
+/// output is not committed, an older file stays as it was) and the exit status says so,
+/// with the interval of the drive (s) the block that diverged covers: `done` frames were
+/// written before it, `block` frames are in it.
+fn diverged(
+    p: &voicecoil::engine::Processor,
+    done: &mut usize,
+    block: usize,
+    rate_hz: u32,
+) -> Result<(), String> {
+    let from = *done;
+    *done += block;
     match p.meters().divergence_count() {
         0 => Ok(()),
         n => Err(format!(
-            "the model diverged ({n} resets to rest): it cannot be integrated with this drive \
-             (a parameter or the drive level is unphysical); nothing was written"
+            "the model diverged ({n} resets to rest) between t = {:.3} s and t = {:.3} s: \
+             it cannot be integrated with this drive (a parameter or the drive level is \
+             unphysical); nothing was written",
+            from as f64 / f64::from(rate_hz),
+            *done as f64 / f64::from(rate_hz)
         )),
     }
 }

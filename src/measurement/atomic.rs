@@ -42,11 +42,11 @@ pub fn check_target(path: &Path) -> Result<(), AtomicWriteError> {
     if text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) {
         return Err(fail(
             path,
-            "the path ends in a separator: name a file, not a folder",
+            "the path ends in a separator: name a file, not a directory",
         ));
     }
     if path.is_dir() {
-        return Err(fail(path, "this is a folder: name a file"));
+        return Err(fail(path, "this is a directory: name a file"));
     }
     if path.file_name().is_none() {
         return Err(fail(path, "the path has no file name"));
