@@ -100,12 +100,7 @@ impl Speaker {
     /// Loads a model JSON file (`reference-speaker-model/1`) with its switches as strengths.
     /// Errors name the file, the field and the reason.
     pub fn from_model_json_file(path: &Path) -> Result<(Speaker, Strengths), PresetError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PresetError {
-            file: origin.clone(),
-            field: String::new(),
-            reason: format!("cannot read the model: {e}"),
-        })?;
+        let (text, origin) = super::preset::read_model_file(path, "model")?;
         Speaker::from_model_json_str(&text, &origin)
     }
 

@@ -233,16 +233,21 @@ impl Ctx<'_> {
     }
 }
 
+/// The text of a model file (`what`: "preset", "model") and its name for errors.
+pub(crate) fn read_model_file(path: &Path, what: &str) -> Result<(String, String), PresetError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| PresetError {
+        file: origin.clone(),
+        field: String::new(),
+        reason: format!("cannot read the {what}: {e}"),
+    })?;
+    Ok((text, origin))
+}
+
 impl Speaker {
     /// Loads a preset file. Errors name the file, the field and the reason.
     pub fn from_preset_file(path: &Path) -> Result<Speaker, PresetError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PresetError {
-            file: origin.clone(),
-            field: String::new(),
-            reason: format!("cannot read the preset: {e}"),
-        })?;
-        Speaker::from_preset_str(&text, &origin)
+        Ok(Speaker::from_preset_file_with_strengths(path)?.0)
     }
 
     /// Parses preset text; `origin` names it in errors.
@@ -255,12 +260,7 @@ impl Speaker {
     pub fn from_preset_file_with_strengths(
         path: &Path,
     ) -> Result<(Speaker, Strengths), PresetError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| PresetError {
-            file: origin.clone(),
-            field: String::new(),
-            reason: format!("cannot read the preset: {e}"),
-        })?;
+        let (text, origin) = read_model_file(path, "preset")?;
         Speaker::from_preset_str_with_strengths(&text, &origin)
     }
 
