@@ -15,7 +15,7 @@
 
 use super::curve::Curve;
 use super::effects::{Effect, Strengths};
-use super::preset::PresetError;
+use super::preset::{Ctx, PresetError};
 use super::speaker::{Chamber, Creep, CreepElement, CreepForm, Enclosure, Port, Speaker, Thermal};
 use serde_json::Value;
 use std::path::Path;
@@ -26,20 +26,9 @@ const MAX_HALF_RANGE_M: f64 = 0.020;
 /// Lowest value of a positive curve relative to rest inside the default range.
 const MIN_RELATIVE: f64 = 0.05;
 
-struct Ctx<'a> {
-    file: &'a str,
-}
-
+/// The JSON readers of the preset loader's error context (its `err` names file and field).
 impl Ctx<'_> {
-    fn err(&self, field: &str, reason: impl Into<String>) -> PresetError {
-        PresetError {
-            file: self.file.to_string(),
-            field: field.to_string(),
-            reason: reason.into(),
-        }
-    }
-
-    fn num(&self, v: &Value, field: &str) -> Result<f64, PresetError> {
+    fn json_num(&self, v: &Value, field: &str) -> Result<f64, PresetError> {
         let x = v
             .as_f64()
             .ok_or_else(|| self.err(field, "missing or not a number"))?;
@@ -50,8 +39,8 @@ impl Ctx<'_> {
         }
     }
 
-    fn pos(&self, v: &Value, field: &str) -> Result<f64, PresetError> {
-        let x = self.num(v, field)?;
+    fn json_pos(&self, v: &Value, field: &str) -> Result<f64, PresetError> {
+        let x = self.json_num(v, field)?;
         if x > 0.0 {
             Ok(x)
         } else {
@@ -59,7 +48,7 @@ impl Ctx<'_> {
         }
     }
 
-    fn poly(&self, m: &Value, key: &str) -> Result<Vec<f64>, PresetError> {
+    fn json_poly(&self, m: &Value, key: &str) -> Result<Vec<f64>, PresetError> {
         let field = format!("{key}.poly");
         let list = m[key]["poly"]
             .as_array()
@@ -69,7 +58,7 @@ impl Ctx<'_> {
         }
         list.iter()
             .enumerate()
-            .map(|(k, v)| self.num(v, &format!("{field}[{k}]")))
+            .map(|(k, v)| self.json_num(v, &format!("{field}[{k}]")))
             .collect()
     }
 }
@@ -141,7 +130,7 @@ impl Speaker {
             ("R2", "R2_x"),
             ("bf", "bf"),
         ] {
-            let mut c = ctx.poly(m, key)?;
+            let mut c = ctx.json_poly(m, key)?;
             if !on(switch) {
                 // Switched off: the rest value (bf: zero).
                 c.truncate(1);
@@ -161,8 +150,8 @@ impl Speaker {
         }
         let range = match m.get("x_range_m").and_then(Value::as_array) {
             Some(r) if r.len() == 2 => {
-                let lo = ctx.num(&r[0], "x_range_m[0]")?;
-                let hi = ctx.num(&r[1], "x_range_m[1]")?;
+                let lo = ctx.json_num(&r[0], "x_range_m[0]")?;
+                let hi = ctx.json_num(&r[1], "x_range_m[1]")?;
                 if !(lo < 0.0 && hi > 0.0) {
                     return Err(ctx.err("x_range_m", "must be [lo < 0, hi > 0] in metres"));
                 }
@@ -188,11 +177,11 @@ impl Speaker {
         };
         let thermal = match m.get("thermal").filter(|t| !t.is_null()) {
             Some(t) => Thermal {
-                r_tv_k_per_w: ctx.pos(&t["R_TV"], "thermal.R_TV")?,
-                c_tv_j_per_k: ctx.pos(&t["C_TV"], "thermal.C_TV")?,
-                r_tm_k_per_w: ctx.pos(&t["R_TM"], "thermal.R_TM")?,
-                c_tm_j_per_k: ctx.pos(&t["C_TM"], "thermal.C_TM")?,
-                alpha_per_k: ctx.num(&t["alpha"], "thermal.alpha")?,
+                r_tv_k_per_w: ctx.json_pos(&t["R_TV"], "thermal.R_TV")?,
+                c_tv_j_per_k: ctx.json_pos(&t["C_TV"], "thermal.C_TV")?,
+                r_tm_k_per_w: ctx.json_pos(&t["R_TM"], "thermal.R_TM")?,
+                c_tm_j_per_k: ctx.json_pos(&t["C_TM"], "thermal.C_TM")?,
+                alpha_per_k: ctx.json_num(&t["alpha"], "thermal.alpha")?,
             },
             // No thermal model: a typical woofer's circuit (Driver A's of the reference set)
             // with heating off, so that `fit --add thermal` has a start.
@@ -214,8 +203,8 @@ impl Speaker {
                     .enumerate()
                     .map(|(k, b)| {
                         Ok(CreepElement {
-                            k_n_per_m: ctx.pos(&b["K"], &format!("creep.branches[{k}].K"))?,
-                            r_kg_per_s: ctx.pos(&b["R"], &format!("creep.branches[{k}].R"))?,
+                            k_n_per_m: ctx.json_pos(&b["K"], &format!("creep.branches[{k}].K"))?,
+                            r_kg_per_s: ctx.json_pos(&b["R"], &format!("creep.branches[{k}].R"))?,
                         })
                     })
                     .collect::<Result<Vec<_>, PresetError>>()?;
@@ -241,9 +230,9 @@ impl Speaker {
             Some("infinite_baffle") | None => Enclosure::InfiniteBaffle,
             Some(kind @ ("sealed" | "vented")) => {
                 let chamber = Chamber {
-                    volume_m3: ctx.pos(&e["V_AB"], "enclosure.V_AB")?,
+                    volume_m3: ctx.json_pos(&e["V_AB"], "enclosure.V_AB")?,
                     leak_r_al: match e.get("R_AL").filter(|v| !v.is_null()) {
-                        Some(v) => Some(ctx.pos(v, "enclosure.R_AL")?),
+                        Some(v) => Some(ctx.json_pos(v, "enclosure.R_AL")?),
                         None => None,
                     },
                     absorption_r_ab: 0.0,
@@ -252,8 +241,8 @@ impl Speaker {
                     Enclosure::Sealed(chamber)
                 } else {
                     let port = Port {
-                        mass_kg_per_m4: ctx.pos(&e["M_AP"], "enclosure.M_AP")?,
-                        resistance_r_ap: ctx.num(&e["R_AP0"], "enclosure.R_AP0")?,
+                        mass_kg_per_m4: ctx.json_pos(&e["M_AP"], "enclosure.M_AP")?,
+                        resistance_r_ap: ctx.json_num(&e["R_AP0"], "enclosure.R_AP0")?,
                     };
                     Enclosure::Vented(chamber, port)
                 }
@@ -266,7 +255,7 @@ impl Speaker {
             }
         };
         let mic_distance_m = match m["radiation"].get("r") {
-            Some(r) => ctx.pos(r, "radiation.r")?,
+            Some(r) => ctx.json_pos(r, "radiation.r")?,
             None => 1.0,
         };
         let speaker = Speaker {
@@ -274,10 +263,10 @@ impl Speaker {
                 .as_str()
                 .map(|d| format!("driver {d} ({origin})"))
                 .unwrap_or_else(|| origin.to_string()),
-            re_ohm: ctx.pos(&m["Re0"], "Re0")?,
-            mms_kg: ctx.pos(&m["Mms"], "Mms")?,
-            rms_kg_per_s: ctx.pos(&m["Rms"], "Rms")?,
-            sd_m2: ctx.pos(&m["Sd"], "Sd")?,
+            re_ohm: ctx.json_pos(&m["Re0"], "Re0")?,
+            mms_kg: ctx.json_pos(&m["Mms"], "Mms")?,
+            rms_kg_per_s: ctx.json_pos(&m["Rms"], "Rms")?,
+            sd_m2: ctx.json_pos(&m["Sd"], "Sd")?,
             bl: curve(&polys[0], true),
             kms: curve(&polys[1], true),
             le: curve(&polys[2], true),

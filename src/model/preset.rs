@@ -189,12 +189,16 @@ struct DesignSection {
     scale_le: Option<f64>,
 }
 
-struct Ctx<'a> {
-    file: &'a str,
+/// Where a model is being read from, for errors that name the file and the field (shared
+/// by the preset and the model JSON readers).
+pub(crate) struct Ctx<'a> {
+    /// The file (or origin) being read.
+    pub(crate) file: &'a str,
 }
 
 impl Ctx<'_> {
-    fn err(&self, field: &str, reason: impl Into<String>) -> PresetError {
+    /// An error naming this file, `field` and `reason`.
+    pub(crate) fn err(&self, field: &str, reason: impl Into<String>) -> PresetError {
         PresetError {
             file: self.file.to_string(),
             field: field.to_string(),
