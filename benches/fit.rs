@@ -1,16 +1,22 @@
-//! Speed of identification and diagnosis (issue 4): (1) the full nonlinear
-//! model (linear parameters, Bl(x), Kms(x), Le(x) shapes, nuisance delays)
-//! from 10 s of 48 kHz current + displacement; (2) diagnosis over the whole
-//! catalogue on 2.1 s. Run: `cargo bench --bench fit`. Nothing is asserted;
-//! wall and CPU time are printed (the CPU time is the fairer figure on a
-//! shared machine).
+//! Speed of identification and diagnosis on data voicecoil did not make (issue 11, item 5):
+//! the independent solver's 6 s, 48 kHz recordings of `shared/data/hidden/`, each from the
+//! prior a user would have (every parameter a few percent off):
+//! 1. the full fit of the control P5 (current + displacement; Re, Mms, Rms, Bl, Kms, Le, L2,
+//!    R2, the 8th-order Bl(x), Kms(x), Le(x) corrections, gains, delays);
+//! 2. the diagnosis over the whole catalogue of P4 (4 channels: voltage, current,
+//!    displacement, pressure);
+//! 3. the whole loop (`diagnose --iterate`) on P1 (Le(x) hidden).
+//!
+//! Run: `cargo bench --bench fit`. Nothing is asserted; wall and CPU time are printed, with
+//! the errors reached (the CPU time is the fairer figure on a shared machine).
 
+use std::path::PathBuf;
 use std::time::Instant;
-use voicecoil::diagnose::synthetic::{self, Imperfections};
-use voicecoil::diagnose::{self, DiagnoseOptions};
-use voicecoil::fit::recording::Mask;
+use voicecoil::diagnose::{self, iterate, DiagnoseOptions};
+use voicecoil::fit::recording::{Mask, Recording};
 use voicecoil::fit::{self, FitOptions, FitPlan};
-use voicecoil::model::{Effect, Strengths};
+use voicecoil::measurement::Bundle;
+use voicecoil::model::{Speaker, Strengths};
 
 fn db_list(e: &[fit::ChannelError]) -> String {
     e.iter()
@@ -19,91 +25,72 @@ fn db_list(e: &[fit::ChannelError]) -> String {
         .join(", ")
 }
 
+fn case(name: &str) -> (Speaker, Strengths, Recording) {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data/hidden")
+        .join(name);
+    let manifest = dir.join("measurement").join(format!("{name}.toml"));
+    let bundle = Bundle::read(&manifest).unwrap_or_else(|e| panic!("{e}"));
+    let rec = Recording::from_bundle(&bundle, &manifest.display().to_string()).unwrap();
+    let (m, st) = Speaker::from_model_json_file(&dir.join("start_model.json")).unwrap();
+    (m, st, rec)
+}
+
 fn main() {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
-    let base = synthetic::test_driver();
-    let mut truth = base.clone();
-    truth.le = synthetic::hidden_le_curve();
-    let start = synthetic::perturbed(&base);
+    let clock = || (Instant::now(), voicecoil::machine::cpu_time_s());
+    let since = |(t, c): (Instant, f64)| {
+        format!(
+            "{:.1} s wall, {:.1} s CPU on {cores} cores",
+            t.elapsed().as_secs_f64(),
+            voicecoil::machine::cpu_time_s() - c
+        )
+    };
 
-    // (1) 10 s: pink 1 V / 4 V, two-tone, three times.
-    let rec = synthetic::standard_recording(
-        &truth,
-        Strengths::all(),
-        0.95,
-        3,
-        &Imperfections::default(),
-        11,
-    )
-    .unwrap();
-    let (t, c) = (Instant::now(), voicecoil::machine::cpu_time_s());
+    let (m, st, rec) = case("P5");
+    let t = clock();
     let out = fit::fit_staged(
-        &start,
-        Strengths::all(),
+        &m,
+        st,
         &rec,
         &Mask::all(rec.len(), 0),
-        &FitPlan::Effects(vec![Effect::Bl, Effect::Kms, Effect::Le]),
+        &FitPlan::All,
         &FitOptions::default(),
         &|_, _| {},
     )
     .unwrap();
-    let (secs, cpu) = (
-        t.elapsed().as_secs_f64(),
-        voicecoil::machine::cpu_time_s() - c,
-    );
-    for s in &out.stages {
-        println!(
-            "  stage {}: {} parameters, {} evaluations, {} Jacobians, {:.1} s; {}",
-            s.stage,
-            s.params.len(),
-            s.evaluations,
-            s.jacobians,
-            s.seconds,
-            s.termination
-        );
-    }
     let n_params: usize = out.stages.iter().map(|s| s.params.len()).max().unwrap_or(0);
-    let rel = |a: f64, b: f64| 100.0 * (a / b - 1.0);
-    let f = &out.speaker;
     println!(
-        "identification: {:.1} s of 48 kHz data, {n_params} parameters + {} delays: {secs:.1} s wall, {cpu:.1} s CPU on {cores} cores; error {} → {}; Re {:+.2} %, Bl {:+.2} %, Kms {:+.2} %, Le {:+.2} % (the +0.5 % current gain shows as −0.5 % on Re and Le, +0.5 % on Mms/Kms/Rms)",
+        "fit P5 ({:.1} s, {n_params} parameters + gains and delays): {}; error {} → {}",
         rec.len() as f64 / rec.sample_rate_hz,
-        rec.channels.len(),
+        since(t),
         db_list(&out.stages[0].before),
         db_list(&out.stages.last().unwrap().after),
-        rel(f.re_ohm, truth.re_ohm),
-        rel(f.bl.rest(), truth.bl.rest()),
-        rel(f.kms.rest(), truth.kms.rest()),
-        rel(f.le.rest(), truth.le.rest()),
     );
 
-    // (2) diagnosis over the catalogue, 2.1 s.
-    let rec = synthetic::standard_recording(
-        &truth,
-        Strengths::all(),
-        0.6,
-        1,
-        &Imperfections::default(),
-        7,
-    )
-    .unwrap();
-    let (t, c) = (Instant::now(), voicecoil::machine::cpu_time_s());
-    let d = diagnose::diagnose(
-        &start,
-        Strengths::all(),
-        &rec,
-        &DiagnoseOptions::default(),
-        &|_| {},
-    )
-    .unwrap();
+    let (m, st, rec) = case("P4");
+    let t = clock();
+    let d = diagnose::diagnose(&m, st, &rec, &DiagnoseOptions::default(), &|_| {}).unwrap();
     println!(
-        "diagnosis: {:.1} s of data, {} candidates: {:.1} s wall, {:.1} s CPU on {cores} cores; verdict: {}",
-        rec.len() as f64 / rec.sample_rate_hz,
-        d.candidates.len(),
-        t.elapsed().as_secs_f64(),
-        voicecoil::machine::cpu_time_s() - c,
+        "diagnose P4 ({} channels, {} candidates): {}; verdict: {}",
+        rec.channels.len() + 1,
+        d.candidates.len() + d.failed.len(),
+        since(t),
         d.verdict.text
+    );
+
+    let (m, st, rec) = case("P1");
+    let t = clock();
+    let it = iterate::iterate(&m, st, &rec, &DiagnoseOptions::default(), 3, &|_| {}).unwrap();
+    println!(
+        "diagnose --iterate P1: {}; added {:?}; {}\n{}",
+        since(t),
+        it.added,
+        it.diagnoses
+            .last()
+            .map_or(String::new(), |d| d.verdict.text.clone()),
+        it.story.table()
     );
 }

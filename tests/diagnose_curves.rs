@@ -177,7 +177,9 @@ fn fit_from_curves_writes_a_preset_that_renders_the_hidden_effect() {
         f.before,
         f.after
     );
-    let text = voicecoil::fit::preset_out::preset_toml(&f.fitted.speaker, &f.fitted.polys, "test");
+    let text =
+        voicecoil::fit::preset_out::preset_toml(&f.fitted.speaker, &f.fitted.strengths, "test")
+            .unwrap();
     let back = Speaker::from_preset_str(&text, "fitted.toml").unwrap();
     // The fitted flux modulation is the hidden one at rest (0.3 N/A²) within 15 %.
     let bf0 = back.bf.value(0.0);

@@ -239,3 +239,72 @@ fn degenerate_data_is_refused_by_fit_and_diagnose_with_the_reason() {
         assert!(e.to_string().contains(words), "diagnose, {what}: {e}");
     }
 }
+
+/// A fitted preset loads back as the same model (issue 11): the writer is lossless (each
+/// curve in its own family: an 8th-order polynomial with its range, a table's knots, Le(i),
+/// parallel Maxwell creep, the switched-off effects) and refuses a non-finite number by the
+/// name of its field instead of writing it. Independent argument: the reloaded model must
+/// give the same value at every x as the one written, and render bit for bit the same.
+#[test]
+fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
+    use voicecoil::fit::preset_out::preset_toml;
+    use voicecoil::model::{Creep, CreepElement, CreepForm, Curve, Effect, Speaker, Strengths};
+    let mut s = voicecoil::diagnose::synthetic::test_driver();
+    s.bl = Curve::polynomial(
+        vec![
+            7.43, 413.0, -1.01e5, -5.4e6, 8.7e8, 2.2e10, -4.8e12, -1.35e13, 1.2e16,
+        ],
+        (-8.1e-3, 8.2e-3),
+    )
+    .positive();
+    s.kms = Curve::table(
+        vec![-6e-3, -3e-3, 0.0, 2e-3, 6e-3],
+        vec![2100.0, 1600.0, 1500.0, 1580.0, 2300.0],
+    )
+    .positive();
+    s.le_i = Curve::table(vec![-3.0, 0.0, 3.0], vec![1.1, 1.0, 0.85]).positive();
+    s.creep = Some(Creep {
+        form: CreepForm::ParallelMaxwell,
+        elements: vec![
+            CreepElement {
+                k_n_per_m: 45.0,
+                r_kg_per_s: 45.0 * 0.005,
+            },
+            CreepElement {
+                k_n_per_m: 30.0,
+                r_kg_per_s: 30.0 * 0.5,
+            },
+        ],
+    });
+    let st = Strengths::all().with(Effect::Doppler, 0.0);
+    let text = preset_toml(&s, &st, "round trip").unwrap();
+    let (back, back_st) = Speaker::from_preset_str_with_strengths(&text, "fitted.toml").unwrap();
+    assert_eq!(back_st, st, "{text}");
+    for k in 0..=40 {
+        let x = -9e-3 + 18e-3 * k as f64 / 40.0;
+        for (a, b) in [(&s.bl, &back.bl), (&s.kms, &back.kms)] {
+            let (va, vb) = (a.value(x), b.value(x));
+            assert!((va - vb).abs() <= 1e-12 * va.abs(), "x {x}: {va} vs {vb}");
+        }
+    }
+    for i in [-2.5, -1.0, 0.0, 0.7, 2.9] {
+        assert!((s.le_i.value(i) - back.le_i.value(i)).abs() < 1e-12);
+    }
+    let volts: Vec<f32> = (0..4800).map(|n| 8.0 * (n as f32 * 0.01).sin()).collect();
+    let cfg = voicecoil::engine::ProcessorConfig::new(48_000.0);
+    let a = voicecoil::engine::render_offline(&s, &cfg, st, &volts).unwrap();
+    let b = voicecoil::engine::render_offline(&back, &cfg, back_st, &volts).unwrap();
+    assert!(a
+        .iter()
+        .zip(&b)
+        .all(|(p, q)| p.displacement == q.displacement && p.current == q.current));
+    // A NaN anywhere is refused by name.
+    let mut bad = s.clone();
+    bad.xmax_m = Some(f64::NAN);
+    let e = preset_toml(&bad, &st, "nan").unwrap_err();
+    assert!(e.contains("driver.xmax_mm"), "{e}");
+    let mut bad = s.clone();
+    bad.bl = Curve::polynomial(vec![7.0, f64::NAN], (-1e-3, 1e-3)).positive();
+    let e = preset_toml(&bad, &st, "nan").unwrap_err();
+    assert!(e.contains("`bl`"), "{e}");
+}

@@ -163,7 +163,8 @@ pub fn run_fit(
     );
     write_file(
         out,
-        &voicecoil::fit::preset_out::preset_toml(&f.fitted.speaker, &f.fitted.polys, &note),
+        &voicecoil::fit::preset_out::preset_toml(&f.fitted.speaker, &f.fitted.strengths, &note)
+            .map_err(|e| format!("{}: {e}", out.display()))?,
     )?;
     println!("wrote {}", out.display());
     if f.fitted.strengths != Strengths::all() {

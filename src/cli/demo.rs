@@ -32,9 +32,9 @@ fn errors(spk: &Speaker, st: Strengths, rec: &Recording) -> Result<Vec<(Channel,
         rec,
         &mask,
         fit::engine_config(rec.sample_rate_hz, voicecoil::engine::Oversampling::Auto),
-        false,
+        &FitOptions::default(),
     );
-    obj.estimate_delays(&[], 0.02).map_err(|e| e.to_string())?;
+    obj.estimate_delays(&[]).map_err(|e| e.to_string())?;
     obj.channel_errors_db(&[], &mask).map_err(|e| e.to_string())
 }
 
@@ -94,7 +94,10 @@ pub fn run(a: &DemoArgs) -> Result<(), String> {
             st,
             &rec,
             &mask,
-            &FitPlan::Effects(vec![e]),
+            &FitPlan::Grow {
+                add: vec![e],
+                richer: vec![e],
+            },
             &opts,
             &|_, _| {},
         )

@@ -23,12 +23,22 @@ pub struct DiagnoseArgs {
     /// Write the diagnosis as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// The whole loop: fit, diagnose, add the winner, refit, diagnose again, until the model
+    /// is already right or the residual is outside the catalogue.
+    #[arg(long)]
+    pub iterate: bool,
+    /// Most diagnoses of `--iterate`.
+    #[arg(long, default_value_t = 4, requires = "iterate")]
+    pub max_rounds: usize,
+    /// With `--iterate`: write the final model (preset TOML) here.
+    #[arg(long, requires = "iterate")]
+    pub out: Option<PathBuf>,
 }
 
 /// The candidate table as text.
 pub fn table_text(d: &Diagnosis) -> String {
     let mut s = format!(
-        "base (linear refitted): held-out {:.1} dB; noise floor {:.1} dB\n{:30} {:>9} {:>10} {:>7} {:>10} {:>7}\n",
+        "base (every parameter refitted): held-out {:.1} dB; noise floor {:.1} dB\n{:30} {:>9} {:>10} {:>7} {:>10} {:>7}\n",
         d.base_combined_db, d.noise_combined_db, "candidate", "held-out", "reduction", "params", "explained", "signif."
     );
     for c in &d.candidates {
@@ -41,6 +51,9 @@ pub fn table_text(d: &Diagnosis) -> String {
             100.0 * c.explained,
             if c.significant { "yes" } else { "no" }
         ));
+    }
+    for (label, why) in &d.failed {
+        s.push_str(&format!("{label:30} failed fit, not ranked: {why}\n"));
     }
     s
 }
@@ -70,7 +83,7 @@ pub fn html_body(d: &Diagnosis) -> String {
         })
         .collect();
     b.push_str(&format!(
-        "<p>Base model (linear parameters refitted): held-out error {:.1} dB; noise floor {:.1} dB.</p>",
+        "<p>Base model (every parameter it has refitted): held-out error {:.1} dB; noise floor {:.1} dB.</p>",
         d.base_combined_db, d.noise_combined_db
     ));
     b.push_str(&html_table(
@@ -110,6 +123,9 @@ pub fn run(a: &DiagnoseArgs) -> Result<(), String> {
         "{}",
         voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))
     );
+    if a.iterate {
+        return run_iterate(a, &spk, st, &rec);
+    }
     let d = diagnose::diagnose(&spk, st, &rec, &DiagnoseOptions::default(), &|l| {
         eprintln!("{l}")
     })
@@ -123,6 +139,68 @@ pub fn run(a: &DiagnoseArgs) -> Result<(), String> {
         write_file(
             p,
             &serde_json::to_string_pretty(&d).map_err(|e| e.to_string())?,
+        )?;
+    }
+    Ok(())
+}
+
+/// `diagnose --iterate`.
+fn run_iterate(
+    a: &DiagnoseArgs,
+    spk: &voicecoil::model::Speaker,
+    st: voicecoil::model::Strengths,
+    rec: &voicecoil::fit::recording::Recording,
+) -> Result<(), String> {
+    let it = diagnose::iterate::iterate(
+        spk,
+        st,
+        rec,
+        &DiagnoseOptions::default(),
+        a.max_rounds,
+        &|l| eprintln!("{l}"),
+    )
+    .map_err(|e| e.to_string())?;
+    for (k, d) in it.diagnoses.iter().enumerate() {
+        println!("diagnosis {}:", k + 1);
+        print!("{}", table_text(d));
+        println!("{}", d.verdict.text);
+    }
+    println!(
+        "\nthe error on all data, step by step:\n{}",
+        it.story.table()
+    );
+    println!("{:.0} s", it.seconds);
+    if let Some(p) = &a.out {
+        let note = format!(
+            "voicecoil diagnose --iterate: {}",
+            if it.added.is_empty() {
+                "nothing added".to_string()
+            } else {
+                format!("added {}", it.added.join(", "))
+            }
+        );
+        let text = voicecoil::fit::preset_out::preset_toml(&it.speaker, &it.strengths, &note)
+            .map_err(|e| format!("{}: {e}", p.display()))?;
+        write_file(p, &text)?;
+        println!("wrote {}", p.display());
+    }
+    if let Some(p) = &a.report {
+        let mut body = String::new();
+        for d in &it.diagnoses {
+            body.push_str(&html_body(d));
+        }
+        body.push_str(&format!(
+            "<pre>{}</pre>",
+            it.story.table().replace('<', "&lt;")
+        ));
+        write_file(p, &html_page("voicecoil diagnose --iterate", &body))?;
+    }
+    if let Some(p) = &a.json {
+        let v =
+            serde_json::json!({ "story": it.story, "diagnoses": it.diagnoses, "added": it.added });
+        write_file(
+            p,
+            &serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?,
         )?;
     }
     Ok(())

@@ -29,6 +29,10 @@ pub struct FitArgs {
     /// Add these effects (absent from the model) and fit them too, e.g. `le`.
     #[arg(long, default_value = "")]
     pub add: String,
+    /// Fit these curves (present in the model) in a richer family: more orders, both
+    /// parities, e.g. `kms` for an asymmetric suspension.
+    #[arg(long, default_value = "")]
+    pub richer: String,
     /// Most residual evaluations per stage.
     #[arg(long, default_value_t = 60)]
     pub max_evaluations: usize,
@@ -115,30 +119,21 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
         voicecoil::compare::run::mic_distance_text(&rec.mic_distance_for(&spk))
     );
     let added = effects(&a.add).map_err(|e| format!("--add: {e}"))?;
+    let richer = effects(&a.richer).map_err(|e| format!("--richer: {e}"))?;
     let plan = match a.params.as_str() {
         "linear" if added.is_empty() => FitPlan::Linear,
-        "all" | "linear" => {
-            let mut present = voicecoil::fit::params::present_effects(&spk, &st);
-            if a.params == "linear" {
-                present.clear();
-            }
-            present.extend(added.iter().copied());
-            if added.is_empty() {
-                FitPlan::All
-            } else {
-                FitPlan::Effects(present)
-            }
-        }
+        "linear" => FitPlan::Effects(added.clone()),
+        "all" if added.is_empty() && richer.is_empty() => FitPlan::All,
+        "all" => FitPlan::Grow {
+            add: added.clone(),
+            richer,
+        },
         list => {
             let mut e = effects(list).map_err(|e| format!("--params: {e}"))?;
             e.extend(added.iter().copied());
             FitPlan::Effects(e)
         }
     };
-    let mut st = st;
-    for e in &added {
-        st.set(*e, 1.0);
-    }
     let opts = FitOptions {
         max_evaluations: a.max_evaluations,
         ..Default::default()
@@ -169,6 +164,13 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
             );
         }
     }
+    for e in &out.physics_only {
+        println!(
+            "physics alone (no nuisance delay or gain) {:13} error {:7.1} dB",
+            e.channel.key(),
+            e.error_db
+        );
+    }
     for (c, d, g) in &out.nuisance {
         println!(
             "nuisance {:13} delay {:+.1} µs  gain {:.4}",
@@ -198,15 +200,10 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
             enabled.join(",")
         }
     );
-    let polys = fitted_polys(&out);
-    write_file(
-        &a.out,
-        &voicecoil::fit::preset_out::preset_toml(f, &polys, &note),
-    )?;
+    let text = voicecoil::fit::preset_out::preset_toml(f, &out.strengths, &note)
+        .map_err(|e| format!("{}: {e}", a.out.display()))?;
+    write_file(&a.out, &text)?;
     println!("wrote {}", a.out.display());
-    if out.strengths != Strengths::all() {
-        println!("note: use --effects {} with this model", enabled.join(","));
-    }
     if let Some(j) = &a.json {
         let v = serde_json::json!({ "stages": out.stages, "nuisance": out.nuisance });
         write_file(
@@ -215,8 +212,4 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
         )?;
     }
     Ok(())
-}
-
-fn fitted_polys(out: &voicecoil::fit::FitResult) -> voicecoil::fit::preset_out::KnownPolys {
-    out.polys.clone()
 }

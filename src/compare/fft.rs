@@ -3,12 +3,18 @@
 
 use realfft::num_complex::Complex64;
 use realfft::RealFftPlanner;
+use std::cell::RefCell;
+
+thread_local! {
+    /// One planner per thread: realfft caches its plans (twiddle tables), so a fit that
+    /// delays a channel at every evaluation plans each length once, not every time.
+    static PLANNER: RefCell<RealFftPlanner<f64>> = RefCell::new(RealFftPlanner::new());
+}
 
 /// Spectrum of `x` zero-padded to `n_fft` samples (`n_fft >= x.len()`).
 /// Returns `n_fft/2 + 1` bins; bin k is at `k * sample_rate / n_fft` Hz.
 pub fn spectrum(x: &[f64], n_fft: usize) -> Vec<Complex64> {
-    let mut planner = RealFftPlanner::<f64>::new();
-    let fft = planner.plan_fft_forward(n_fft);
+    let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n_fft));
     let mut input = vec![0.0; n_fft];
     let n = x.len().min(n_fft);
     input[..n].copy_from_slice(&x[..n]);
@@ -21,8 +27,7 @@ pub fn spectrum(x: &[f64], n_fft: usize) -> Vec<Complex64> {
 /// Inverse of [`spectrum`]: time signal of length `n_fft`, scaled so that
 /// `inverse(spectrum(x, n), n) == x` (zero-padded).
 pub fn inverse(spec: &[Complex64], n_fft: usize) -> Vec<f64> {
-    let mut planner = RealFftPlanner::<f64>::new();
-    let ifft = planner.plan_fft_inverse(n_fft);
+    let ifft = PLANNER.with(|p| p.borrow_mut().plan_fft_inverse(n_fft));
     let mut input = spec.to_vec();
     // A real signal has real DC and Nyquist bins; realfft refuses others.
     input[0].im = 0.0;

@@ -1,16 +1,28 @@
-//! "Which physical effect is missing?" For every catalogue effect the model
-//! lacks (and every present curve that may be too simple), add it, fit it
-//! with the base (linear) parameters on the training half of the data
-//! (alternating blocks), and measure the error on the held-out half. Rank by
-//! held-out error reduction, judged against the noise floor and penalised
-//! per added parameter; then say plainly what was found.
+//! "Which physical effect is missing?" (issue 11)
+//!
+//! 1. **Base**: the input model with every parameter it already has refitted in its own
+//!    family ([`fit::fit_staged`], [`FitPlan::All`]) on the training half of the data
+//!    (alternating blocks). A curve a few percent off in shape must not pass for a missing
+//!    effect.
+//! 2. **Already right?** When the base's held-out error is within
+//!    [`DiagnoseOptions::right_within_db`] of each channel's own noise floor, nothing is
+//!    claimed.
+//! 3. **Candidates**: the base plus one catalogue effect it lacks (or a present curve in a
+//!    richer family), fitted jointly with every base parameter on the training half.
+//! 4. **Score**, per channel on the held-out half, over the channels whose base error stands
+//!    clearly above their own floor (an effect that lives in one channel, Doppler in the
+//!    pressure, is not drowned by the others); penalised per added parameter. A candidate
+//!    that ends worse than the base it started from is a failed fit: reported, never ranked.
+//! 5. **Verdict** ([`verdict::judge`]): the best significant candidate, or "outside the
+//!    catalogue" when none explains most of the excess over noise.
 
 pub mod curves;
+pub mod iterate;
 pub mod story;
 pub mod synthetic;
 pub mod verdict;
 
-use crate::fit::params::{self, CurveId, Param, ParamMap};
+use crate::fit::params::{self, ParamMap};
 use crate::fit::recording::{Channel, Mask, Recording};
 use crate::fit::{self, lm, ChannelError, FitError, FitOptions};
 use crate::model::{Effect, Speaker, Strengths};
@@ -23,13 +35,20 @@ pub use verdict::{Verdict, VerdictKind};
 pub struct DiagnoseOptions {
     /// Length of the alternating train / held-out blocks, s.
     pub block_s: f64,
-    /// Fit options of every candidate.
+    /// Fit options of the base and of every candidate.
     pub fit: FitOptions,
+    /// Jacobians of each candidate's fit (from the fitted base): a screening.
+    pub candidate_jacobians: usize,
+    /// The best this many candidates of the screening fit on ...
+    pub finalists: usize,
+    /// ... for this many more Jacobians before the final ranking.
+    pub finalist_jacobians: usize,
     /// Penalty per added parameter, dB of held-out reduction.
     pub penalty_db_per_param: f64,
     /// A candidate must reduce the held-out error by more than this (after the penalty), dB.
     pub min_reduction_db: f64,
-    /// Below this distance to the noise floor the model is called right, dB.
+    /// Within this distance of its noise floor a channel is explained, dB; the model is
+    /// called right when every channel is.
     pub right_within_db: f64,
     /// A best candidate explaining less than this fraction of the excess
     /// (residual power above noise) leaves the cause outside the catalogue.
@@ -40,10 +59,10 @@ impl Default for DiagnoseOptions {
     fn default() -> Self {
         Self {
             block_s: 0.2,
-            fit: FitOptions {
-                max_evaluations: 40,
-                ..FitOptions::default()
-            },
+            fit: FitOptions::default(),
+            candidate_jacobians: 4,
+            finalists: 3,
+            finalist_jacobians: 8,
             penalty_db_per_param: 0.1,
             min_reduction_db: 1.0,
             right_within_db: 3.0,
@@ -52,6 +71,11 @@ impl Default for DiagnoseOptions {
     }
 }
 
+/// A candidate whose held-out error ends this much (dB) above the base it started from is a
+/// failed fit (diverged, or fitted the training blocks' noise): reported, never ranked. A
+/// smaller loss is an ordinary, insignificant candidate.
+pub const FAILED_FIT_DB: f64 = 3.0;
+
 /// What a candidate does to the model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum CandidateKind {
@@ -59,6 +83,9 @@ pub enum CandidateKind {
     Add,
     /// The effect is present: refit its curve with a richer polynomial.
     Richer,
+    /// Creep in its other physical form: one series Kelvin–Voigt element (stiffness and
+    /// time constant fitted) instead of three parallel Maxwell branches (issue 11, item 4).
+    AddSeriesCreep,
 }
 
 /// One candidate's held-out result.
@@ -76,7 +103,9 @@ pub struct Candidate {
     pub heldout: Vec<ChannelError>,
     /// Combined held-out error (mean of normalised powers over channels), dB.
     pub combined_db: f64,
-    /// Reduction of the combined held-out error vs the base, dB (positive = better).
+    /// Held-out reduction vs the base over the channels that stand above their noise floor,
+    /// each channel's error power in units of its own floor's (`10·log10(Σ base/Σ cand)`),
+    /// dB; positive = better.
     pub reduction_db: f64,
     /// Reduction minus the parameter penalty, dB.
     pub score_db: f64,
@@ -91,12 +120,15 @@ pub struct Candidate {
     #[serde(skip)]
     /// The fitted model with this effect (for `fit --add`).
     pub fitted: Option<(Speaker, Strengths)>,
+    #[serde(skip)]
+    /// Its nuisance delays (samples, per channel).
+    pub delays_samples: Vec<f64>,
 }
 
 /// The outcome of a diagnosis.
 #[derive(Clone, Debug, Serialize)]
 pub struct Diagnosis {
-    /// Held-out error of the base model (linear parameters refitted), per channel, dB.
+    /// Held-out error of the base model (every parameter it has refitted), per channel, dB.
     pub base_heldout: Vec<ChannelError>,
     /// Combined held-out error of the base, dB.
     pub base_combined_db: f64,
@@ -106,12 +138,15 @@ pub struct Diagnosis {
     pub noise_combined_db: f64,
     /// Candidates, best first.
     pub candidates: Vec<Candidate>,
+    /// Candidates whose fit failed (could not simulate, or ended worse than the base it
+    /// started from), with the reason: never ranked.
+    pub failed: Vec<(String, String)>,
     /// The verdict.
     pub verdict: Verdict,
     /// Wall time, s.
     pub seconds: f64,
     #[serde(skip)]
-    /// The base model after its linear refit.
+    /// The base model after its refit.
     pub base_fitted: Option<(Speaker, Strengths)>,
 }
 
@@ -154,19 +189,12 @@ pub fn candidate_list(
             }
         } else {
             out.push((e, CandidateKind::Add));
+            if e == Effect::Creep {
+                out.push((e, CandidateKind::AddSeriesCreep));
+            }
         }
     }
     out
-}
-
-fn richer_params(e: Effect) -> Vec<Param> {
-    let (c, order) = match e {
-        Effect::Bl => (CurveId::Bl, 6),
-        Effect::Kms => (CurveId::Kms, 6),
-        Effect::Le => (CurveId::Le, 4),
-        _ => return Vec::new(),
-    };
-    (1..=order).map(|k| Param::Shape(c, k)).collect()
 }
 
 /// Noise floor of each channel, from the silences of the voltage.
@@ -176,6 +204,47 @@ pub fn noise_floors(rec: &Recording) -> Vec<(Channel, Option<f64>)> {
         .map(|(c, _)| *c)
         .zip(fit::excerpt::noise_floors_db(rec))
         .collect()
+}
+
+/// Held-out errors (dB, per channel) of `spk` with `delays`: gains estimated on `train`,
+/// errors on `test`, default engine configuration.
+fn heldout_errors(
+    spk: &Speaker,
+    st: Strengths,
+    rec: &Recording,
+    train: &Mask,
+    test: &Mask,
+    delays: &[f64],
+    opts: &FitOptions,
+) -> Result<Vec<ChannelError>, FitError> {
+    let map = ParamMap::new(spk.clone(), st, (-1e-3, 1e-3), 1.0);
+    let cfg = fit::engine_config(rec.sample_rate_hz, opts.oversampling);
+    let obj = fit::objective::Objective::new(&map, rec, train, cfg, opts);
+    let frames = obj.simulate(&[])?;
+    Ok(obj
+        .errors_of_frames(&frames, delays, test)
+        .0
+        .into_iter()
+        .map(|(channel, error_db)| ChannelError { channel, error_db })
+        .collect())
+}
+
+/// The channels (indices) whose base error stands more than `within_db` above their floor.
+fn channels_above_floor(
+    base: &[ChannelError],
+    floors: &[(Channel, Option<f64>)],
+    within_db: f64,
+) -> Vec<usize> {
+    base.iter()
+        .zip(floors)
+        .enumerate()
+        .filter(|(_, (b, (_, f)))| b.error_db - f.unwrap_or(-120.0) > within_db)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+fn power(db: f64) -> f64 {
+    10f64.powf(db / 10.0)
 }
 
 /// Diagnose `model` against `rec`. `progress` receives a line per finished step.
@@ -196,30 +265,57 @@ pub fn diagnose(
     let train = Mask::alternating(n, block, 0, 0);
     let test = Mask::alternating(n, block, 1, 0);
     let cfg = fit::engine_config(rec.sample_rate_hz, opts.fit.oversampling);
-    let (range, i_peak) = fit::covered_range(model, strengths, rec, &cfg)?;
     let quiet = |_: &str, _: &lm::Progress| {};
 
-    // Base: linear parameters refitted on the training part.
-    let mut base_map = ParamMap::new(model.clone(), strengths, range, i_peak);
-    for p in fit::linear_params(model, rec) {
-        base_map.push(p);
-    }
-    let o = fit::fit_stage(
-        "base",
-        &base_map,
+    // 1. Base: every parameter the model has, refitted on the training part.
+    let base = fit::fit_staged(
+        model,
+        strengths,
         rec,
         &train,
-        &test,
+        &fit::FitPlan::All,
         &opts.fit,
-        &fit::StageStart::ESTIMATE,
         &quiet,
     )?;
-    let (base_spk, delays, rep) = (o.speaker, o.delays_samples, o.report);
-    let base_heldout = rep.after.clone();
+    let (mut base_spk, st) = (base.speaker, base.strengths);
+    let mut delays: Vec<f64> = base
+        .nuisance
+        .iter()
+        .map(|(_, d, _)| d * rec.sample_rate_hz)
+        .collect();
+    let (range, i_peak) = fit::covered_range(&base_spk, st, rec, &cfg)?;
+    let mut base_heldout = heldout_errors(&base_spk, st, rec, &train, &test, &delays, &opts.fit)?;
+    // The null candidate: the base with nothing added, fitted on for the budget a
+    // candidate gets. Without it an unconverged base makes every candidate look like the
+    // missing effect (each just fits on), and the control would claim one.
+    {
+        let mut map = ParamMap::new(base_spk.clone(), st, range, i_peak);
+        let mut ps = fit::linear_params(&base_spk, rec);
+        ps.extend(params::present_params(&map));
+        map.extend(ps);
+        let o = fit::fit_stage(
+            "base, fitted on",
+            &map,
+            rec,
+            &train,
+            &test,
+            &opts.fit,
+            &fit::StageStart {
+                delays: fit::Delays::Start(&vec![0.0; rec.channels.len()]),
+                before: Some(&base_heldout),
+            },
+            opts.candidate_jacobians,
+            &quiet,
+        )?;
+        let mean =
+            |e: &[ChannelError]| combine_db(&e.iter().map(|c| c.error_db).collect::<Vec<_>>());
+        if mean(&o.report.after) < mean(&base_heldout) {
+            base_spk = o.speaker;
+            delays = o.delays_samples;
+            base_heldout = o.report.after;
+        }
+    }
     let base_combined_db = combine_db(&base_heldout.iter().map(|c| c.error_db).collect::<Vec<_>>());
-    progress(&format!(
-        "base model (linear parameters refitted): held-out error {base_combined_db:.1} dB"
-    ));
     let noise_floor = noise_floors(rec);
     let noise_combined_db = combine_db(
         &noise_floor
@@ -227,25 +323,114 @@ pub fn diagnose(
             .map(|(_, n)| n.unwrap_or(-120.0))
             .collect::<Vec<_>>(),
     );
+    let per_channel: Vec<String> = base_heldout
+        .iter()
+        .zip(&noise_floor)
+        .map(|(b, (_, f))| {
+            format!(
+                "{} {:.1} dB (floor {})",
+                b.channel.key(),
+                b.error_db,
+                f.map_or("unknown".into(), |f| format!("{f:.1} dB"))
+            )
+        })
+        .collect();
+    progress(&format!(
+        "base model (every parameter it has refitted, {:.0} s): held-out {}",
+        t0.elapsed().as_secs_f64(),
+        per_channel.join(", ")
+    ));
+    let above = channels_above_floor(&base_heldout, &noise_floor, opts.right_within_db);
+    if above.is_empty() {
+        let text = format!(
+            "model is already right: every channel's held-out error is within {:.0} dB of its \
+             noise floor ({}); no effect claimed",
+            opts.right_within_db,
+            per_channel.join(", ")
+        );
+        return Ok(Diagnosis {
+            base_heldout,
+            base_combined_db,
+            noise_floor,
+            noise_combined_db,
+            candidates: Vec::new(),
+            failed: Vec::new(),
+            verdict: Verdict {
+                kind: VerdictKind::ModelRight,
+                effect_key: None,
+                text,
+                residual: None,
+            },
+            seconds: t0.elapsed().as_secs_f64(),
+            base_fitted: Some((base_spk, st)),
+        });
+    }
 
-    let cands = candidate_list(&base_spk, &strengths, rec);
-    let p_base = 10f64.powf(base_combined_db / 10.0);
-    let p_noise = 10f64.powf(noise_combined_db / 10.0);
-    let results: Vec<Result<Candidate, FitError>> = cands
+    // Held-out reduction (dB) and explained fraction of the excess over noise, over the
+    // channels that stand above their floor.
+    // Both in units of each channel's own noise (its floor): the maximum-likelihood measure
+    // the fit minimises, so one channel's large excess (Doppler in the pressure) counts as
+    // much as it says.
+    let score = |heldout: &[ChannelError]| {
+        let (mut base, mut cand, mut base_excess, mut cand_excess) = (0.0, 0.0, 0.0, 0.0);
+        for &c in &above {
+            let f = power(noise_floor[c].1.unwrap_or(-120.0));
+            let (b, p) = (
+                power(base_heldout[c].error_db) / f,
+                power(heldout[c].error_db) / f,
+            );
+            base += b;
+            cand += p;
+            base_excess += b - 1.0;
+            cand_excess += (p - 1.0).max(0.0);
+        }
+        (
+            10.0 * (base / cand).log10(),
+            (1.0 - cand_excess / base_excess).clamp(0.0, 1.0),
+        )
+    };
+
+    // 2. Candidates: the base plus one effect, fitted jointly with every base parameter
+    //    ([`DiagnoseOptions::candidate_jacobians`] from the base: a screening).
+    let cands = candidate_list(&base_spk, &st, rec);
+    let zero_delays = vec![0.0; rec.channels.len()];
+    let results: Vec<Result<Candidate, (String, String)>> = cands
         .par_iter()
         .map(|&(effect, kind)| {
             let t = std::time::Instant::now();
-            let mut map = ParamMap::new(base_spk.clone(), strengths, range, i_peak);
-            let mut ps = fit::linear_params(&base_spk, rec);
+            let label = match kind {
+                CandidateKind::Add if effect == Effect::Creep => {
+                    format!("{} (parallel Maxwell)", effect.label())
+                }
+                CandidateKind::Add => effect.label().to_string(),
+                CandidateKind::Richer => format!("{} (richer curve)", effect.label()),
+                CandidateKind::AddSeriesCreep => {
+                    format!("{} (series Kelvin–Voigt)", effect.label())
+                }
+            };
+            let mut map = ParamMap::new(base_spk.clone(), st, range, i_peak);
+            let n_base = {
+                let mut ps = fit::linear_params(&base_spk, rec);
+                ps.extend(
+                    params::present_effects(&base_spk, &st)
+                        .into_iter()
+                        .filter(|e| !(kind == CandidateKind::Richer && *e == effect))
+                        .flat_map(|e| params::own_params(&map, e)),
+                );
+                map.extend(ps);
+                map.params.len()
+            };
             let added = match kind {
                 CandidateKind::Add => params::effect_params(&mut map, effect),
-                CandidateKind::Richer => richer_params(effect),
+                CandidateKind::Richer => params::richer_params(&map, effect),
+                CandidateKind::AddSeriesCreep => params::series_creep_params(&mut map),
             };
-            let n_added = added.len();
-            ps.extend(added);
-            for p in ps {
-                map.push(p);
-            }
+            map.extend(added);
+            let n_added = map.params.len() - n_base;
+            let fail = |why: String| {
+                progress(&format!("  {label}: failed fit ({why})"));
+                (label.clone(), why)
+            };
             let o = fit::fit_stage(
                 effect.key(),
                 &map,
@@ -253,36 +438,39 @@ pub fn diagnose(
                 &train,
                 &test,
                 &opts.fit,
-                // The candidates' own "before" is not reported: the base's stands in.
+                // Nuisance delays start at zero, the sensors' truth when the bundle states
+                // no latency: the base's may sit at their bound standing in for the very
+                // effect this candidate adds (a creep's phase near resonance).
                 &fit::StageStart {
-                    delays: fit::Delays::Fixed(&delays),
+                    delays: fit::Delays::Start(&zero_delays),
                     before: Some(&base_heldout),
                 },
+                opts.candidate_jacobians,
                 &quiet,
-            )?;
-            let (spk, rep) = (o.speaker, o.report);
-            let combined_db = combine_db(&rep.after.iter().map(|c| c.error_db).collect::<Vec<_>>());
-            let reduction_db = base_combined_db - combined_db;
+            )
+            .map_err(|e| fail(e.to_string()))?;
+            let heldout = o.report.after;
+            let combined_db = combine_db(&heldout.iter().map(|c| c.error_db).collect::<Vec<_>>());
+            if combined_db > base_combined_db + FAILED_FIT_DB {
+                return Err(fail(format!(
+                    "held-out {combined_db:.1} dB, far worse than the base it started from \
+                     ({base_combined_db:.1} dB): the fit diverged or overfitted"
+                )));
+            }
+            let (reduction_db, explained) = score(&heldout);
             let score_db = reduction_db - opts.penalty_db_per_param * n_added as f64;
-            let p_c = 10f64.powf(combined_db / 10.0);
-            let explained = if p_base > p_noise {
-                ((p_base - p_c) / (p_base - p_noise)).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let label = match kind {
-                CandidateKind::Add => effect.label().to_string(),
-                CandidateKind::Richer => format!("{} (richer curve)", effect.label()),
-            };
             progress(&format!(
-                "  {label}: held-out {combined_db:.1} dB ({reduction_db:+.1} dB)"
+                "  {label}: held-out {combined_db:.1} dB ({reduction_db:+.1} dB where the base \
+                 stands above its floor, explains {:.0} %, {:.0} s)",
+                100.0 * explained,
+                t.elapsed().as_secs_f64()
             ));
             Ok(Candidate {
                 effect_key: effect.key().to_string(),
                 label,
                 kind,
                 added_params: n_added,
-                heldout: rep.after,
+                heldout,
                 combined_db,
                 reduction_db,
                 score_db,
@@ -290,13 +478,73 @@ pub fn diagnose(
                 significant: score_db > opts.min_reduction_db,
                 seconds: t.elapsed().as_secs_f64(),
                 i_peak_a: i_peak,
-                fitted: Some((spk, map.strengths)),
+                fitted: Some((o.speaker, map.strengths)),
+                delays_samples: o.delays_samples,
             })
         })
         .collect();
     let mut candidates = Vec::new();
+    let mut failed = Vec::new();
     for r in results {
-        candidates.push(r?);
+        match r {
+            Ok(c) => candidates.push(c),
+            Err(f) => failed.push(f),
+        }
+    }
+    candidates.sort_by(|a, b| b.score_db.total_cmp(&a.score_db));
+    // 3. The finalists' fits run on from where the screening left them, so the winner's
+    //    held-out fall is that of a converged fit, and the ranking is re-decided.
+    let n_final = opts.finalists.min(candidates.len());
+    let polished: Vec<Candidate> = candidates[..n_final]
+        .par_iter()
+        .map(|c| {
+            let t = std::time::Instant::now();
+            let Some((spk, cst)) = c.fitted.clone() else {
+                return c.clone();
+            };
+            let mut map = ParamMap::new(spk, cst, range, i_peak);
+            let mut ps = fit::linear_params(&map.base, rec);
+            ps.extend(params::present_params(&map));
+            map.extend(ps);
+            let Ok(o) = fit::fit_stage(
+                &c.effect_key,
+                &map,
+                rec,
+                &train,
+                &test,
+                &opts.fit,
+                &fit::StageStart {
+                    delays: fit::Delays::Start(&c.delays_samples),
+                    before: Some(&c.heldout),
+                },
+                opts.finalist_jacobians,
+                &quiet,
+            ) else {
+                return c.clone();
+            };
+            let heldout = o.report.after;
+            let (reduction_db, explained) = score(&heldout);
+            let score_db = reduction_db - opts.penalty_db_per_param * c.added_params as f64;
+            progress(&format!(
+                "  {} (finalist, {} more Jacobians): {:+.1} dB → {reduction_db:+.1} dB",
+                c.label, opts.finalist_jacobians, c.reduction_db
+            ));
+            Candidate {
+                combined_db: combine_db(&heldout.iter().map(|c| c.error_db).collect::<Vec<_>>()),
+                heldout,
+                reduction_db,
+                score_db,
+                explained,
+                significant: score_db > opts.min_reduction_db,
+                seconds: c.seconds + t.elapsed().as_secs_f64(),
+                fitted: Some((o.speaker, map.strengths)),
+                delays_samples: o.delays_samples,
+                ..c.clone()
+            }
+        })
+        .collect();
+    for (k, c) in polished.into_iter().enumerate() {
+        candidates[k] = c;
     }
     candidates.sort_by(|a, b| b.score_db.total_cmp(&a.score_db));
     let verdict = verdict::judge(
@@ -307,7 +555,7 @@ pub fn diagnose(
         opts,
         rec,
         &base_spk,
-        strengths,
+        st,
         &cfg,
         &delays,
     );
@@ -317,8 +565,9 @@ pub fn diagnose(
         noise_floor,
         noise_combined_db,
         candidates,
+        failed,
         verdict,
         seconds: t0.elapsed().as_secs_f64(),
-        base_fitted: Some((base_spk, strengths)),
+        base_fitted: Some((base_spk, st)),
     })
 }

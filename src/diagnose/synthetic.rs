@@ -175,7 +175,8 @@ pub struct Imperfections {
     pub displacement_noise_db: f64,
     /// Noise on pressure re its RMS, dB.
     pub pressure_noise_db: f64,
-    /// Second-order Butterworth low-pass on the displacement, Hz (0: none).
+    /// Band limit of the displacement sensor, Hz (0: none): a second-order Butterworth run
+    /// forward and backward (zero phase, like a linear-phase laser filter).
     pub displacement_lowpass_hz: f64,
     /// Gain of the current sensor (1.005 = +0.5 %).
     pub current_gain: f64,
@@ -228,6 +229,16 @@ pub fn lowpass2(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
         .collect()
 }
 
+/// [`lowpass2`] forward, then backward: zero phase (a laser's linear-phase band limit, as
+/// the independent solver's recordings have it, without its constant latency).
+pub fn lowpass2_zero_phase(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
+    let mut y = lowpass2(x, fc_hz, sample_rate_hz);
+    y.reverse();
+    let mut y = lowpass2(&y, fc_hz, sample_rate_hz);
+    y.reverse();
+    y
+}
+
 /// The engine configuration of the synthetic measurements: 4× oversampling
 /// at least (more accurate than the fitter's automatic choice is not needed:
 /// both use the same engine, so the test is about identification).
@@ -267,7 +278,7 @@ pub fn measure(
             Channel::Pressure => imp.pressure_noise_db,
         };
         if c == Channel::Displacement && imp.displacement_lowpass_hz > 0.0 {
-            d = lowpass2(&d, imp.displacement_lowpass_hz, sample_rate_hz);
+            d = lowpass2_zero_phase(&d, imp.displacement_lowpass_hz, sample_rate_hz);
         }
         if c == Channel::Current {
             d.iter_mut().for_each(|v| *v *= imp.current_gain);
@@ -325,16 +336,48 @@ pub fn hidden_le_curve() -> crate::model::Curve {
 }
 
 /// A "datasheet" start model: `s` with its linear parameters a few percent
-/// off (Re +3 %, Bl −3 %, Kms +4 %, Mms +2 %, Rms −5 %, Le +5 %).
+/// off (Re +3 %, Bl −3 %, Kms +4 %, Mms +2 %, Rms −5 %, Le +5 %) and the shapes of its
+/// Bl(x), Kms(x), Le(x) bent ([`bent`], seeded).
 pub fn perturbed(s: &Speaker) -> Speaker {
     let mut p = s.clone();
     p.re_ohm *= 1.03;
-    p.bl = p.bl.scaled(0.97);
-    p.kms = p.kms.scaled(1.04);
+    p.bl = bent(&p.bl.scaled(0.97), 11);
+    p.kms = bent(&p.kms.scaled(1.04), 12);
     p.mms_kg *= 1.02;
     p.rms_kg_per_s *= 0.95;
-    p.le = p.le.scaled(1.05);
+    p.le = bent(&p.le.scaled(1.05), 13);
     p
+}
+
+/// `c` with its shape bent the way a real prior is wrong (issue 11): each polynomial
+/// coefficient above the constant (each table value but the one at rest) multiplied by
+/// `1 + 0.04·g`, `g` an independent seeded Gaussian draw clipped to ±1.5. Zero coefficients
+/// stay zero (the prior keeps its family); a constant stays constant.
+pub fn bent(c: &crate::model::Curve, seed: u64) -> crate::model::Curve {
+    let mut g = Gauss::new(seed);
+    let mut factor = || 1.0 + 0.04 * g.sample().clamp(-1.5, 1.5);
+    let out = if let Some(p) = c.polynomial_coeffs() {
+        if c.is_constant() {
+            return c.clone();
+        }
+        let coeffs = p
+            .iter()
+            .enumerate()
+            .map(|(k, a)| if k == 0 { *a } else { a * factor() })
+            .collect();
+        crate::model::Curve::polynomial(coeffs, c.range_m())
+    } else if let Some((xs, ys)) = c.table_points() {
+        let rest = c.rest();
+        let ys = ys.iter().map(|y| rest + (y - rest) * factor()).collect();
+        crate::model::Curve::table(xs.to_vec(), ys)
+    } else {
+        return c.clone();
+    };
+    if c.is_positive() {
+        out.positive()
+    } else {
+        out
+    }
 }
 
 /// The standard lab recording of the demo, the bench and the round trip:

@@ -162,16 +162,6 @@ pub fn judge(
     delays: &[f64],
 ) -> Verdict {
     let gap = base_db - noise_db;
-    if gap < opts.right_within_db {
-        return Verdict {
-            kind: VerdictKind::ModelRight,
-            effect_key: None,
-            text: format!(
-                "model is already right: held-out error {base_db:.1} dB is within {gap:.1} dB of the noise floor ({noise_db:.1} dB); no effect claimed"
-            ),
-            residual: None,
-        };
-    }
     let best = candidates.first();
     match best {
         Some(b) if b.significant && b.explained >= opts.min_explained => {

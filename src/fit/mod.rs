@@ -53,61 +53,71 @@ pub enum FitError {
 pub struct FitOptions {
     /// Most residual evaluations per stage.
     pub max_evaluations: usize,
-    /// Estimate a gain per channel (calibration nuisance) inside the fit.
-    /// Off by default: a current gain is exactly degenerate with a common
-    /// scale of the electrical and mechanical impedances (Re, Le, and
-    /// Kms, Rms, Mms with Bl fixed), and a displacement gain with the scale
-    /// (Bl·a, Mms·a², Kms·a², Rms·a²); with both the linear parameters are not
-    /// identifiable. The gains are reported by `compare` after the fit.
+    /// Estimate a gain per channel (calibration nuisance) inside the fit, within
+    /// ±[`FitOptions::gain_tolerance`] of 1. The reference channel (the displacement when
+    /// there is one, else the current) keeps gain 1: with every gain free the linear
+    /// parameters are not identifiable (a current gain is degenerate with a common scale of
+    /// the impedances, a displacement gain with the scale of Bl, Mms, Kms, Rms).
     pub estimate_gain: bool,
-    /// Estimate a delay per channel (latency nuisance).
+    /// Calibration tolerance of the non-reference channels' gains (0.01 = ±1 %).
+    pub gain_tolerance: f64,
+    /// Estimate a delay per channel (latency nuisance), within ±`max_delay_samples`.
     pub estimate_delay: bool,
-    /// Largest nuisance delay, s.
-    pub max_delay_s: f64,
+    /// Largest nuisance delay, samples: a fraction of a sample unless the set-up states a
+    /// latency (a larger delay would absorb model error, issue 11).
+    pub max_delay_samples: f64,
     /// Samples skipped at the start (start transient of the simulation), s.
     pub skip_s: f64,
-    /// Engine oversampling of the result: the reported errors are computed
-    /// with it, and the last iterations use it unless the iteration
-    /// configuration is accurate enough (see [`excerpt`]).
+    /// Engine oversampling of the result: the reported errors are computed with it, and the
+    /// iterations use it unless the iteration configuration is accurate enough.
     pub oversampling: Oversampling,
-    /// Engine oversampling inside the iterations (cheaper; its own error is
-    /// checked against the default configuration before it is trusted on the
-    /// whole data).
+    /// Engine oversampling inside the iterations (cheaper; its own error is checked against
+    /// the default configuration, below the noise floor, before it is trusted).
     pub iteration_oversampling: Oversampling,
-    /// Seconds of (masked) data the first iterations of a stage use: the
-    /// shortest prefix holding this much that also reaches the excursion
-    /// range of the whole data. A stage then polishes on all data with at
-    /// most `polish_jacobians` Jacobians. `f64::INFINITY`: always all data.
-    pub excerpt_s: f64,
-    /// Jacobians of the polish on all data after an excerpt.
-    pub polish_jacobians: usize,
+    /// Jacobians of the linear stage (small-signal part).
+    pub linear_jacobians: usize,
+    /// Jacobians of each continuation stage (a prefix of the recording up to the end of
+    /// one louder level).
+    pub level_jacobians: usize,
+    /// Jacobians of the last stage, on all data.
+    pub final_jacobians: usize,
+    /// Continuation over the levels (stages 1–2 of [`fit_staged`]); off when the start model
+    /// is already fitted (a refit after adding an effect), where only the last stage runs.
+    pub continuation: bool,
 }
 
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
             max_evaluations: 60,
-            estimate_gain: false,
+            estimate_gain: true,
+            gain_tolerance: 0.01,
             estimate_delay: true,
-            max_delay_s: 0.02,
+            max_delay_samples: 0.5,
             skip_s: 0.0,
             oversampling: Oversampling::Auto,
             iteration_oversampling: Oversampling::Factor(1),
-            excerpt_s: 2.0,
-            polish_jacobians: 1,
+            linear_jacobians: 6,
+            level_jacobians: 4,
+            final_jacobians: 12,
+            continuation: true,
         }
     }
 }
 
-/// A nonlinear stage whose mean channel error ends this much (dB) above the model it started
-/// from is rejected and that model kept.
-const STAGE_REJECT_DB: f64 = 0.5;
+/// LM's first trust region, in scaled units. Every fit starts at the zero vector (the input
+/// model), where MINPACK's first radius is this value itself rather than a multiple of
+/// `|D·x0|`: with 1 the first steps crawl (measured: 8 Jacobians for 2 dB).
+const STEPBOUND: f64 = 100.0;
 
-/// An excerpt shorter than this fraction of the data is worth fitting first.
-const EXCERPT_WORTH: f64 = 0.8;
+/// Relative tolerance of the fit's cost and step (MINPACK ftol/xtol). Not looser: far from
+/// the optimum a small trust region predicts small reductions, and 1e-4 stopped the control
+/// P5 at −56 dB, 14 dB above its floor.
+const LM_TOL: f64 = 1e-6;
 
-/// Fraction of both excursion extremes an excerpt must reach when curves are fitted.
-const EXCERPT_COVERAGE: f64 = 0.75;
+/// A new level of the continuation starts where the segment RMS voltage exceeds the
+/// loudest one before by this factor.
+const LEVEL_STEP: f64 = 1.2;
 
 /// Engine configuration used for comparing and fitting at `sample_rate_hz`. The pressure
 /// includes the propagation delay `r/c`, as a microphone at distance `r` records it (the
@@ -177,8 +187,9 @@ pub struct FitResult {
     pub nuisance: Vec<(Channel, f64, f64)>,
     /// Stage reports.
     pub stages: Vec<StageReport>,
-    /// Coefficients of the fitted curves (for writing the preset).
-    pub polys: preset_out::KnownPolys,
+    /// Error of the fitted model on all data with the nuisances (delays, gains) removed:
+    /// what the physics alone explains.
+    pub physics_only: Vec<ChannelError>,
 }
 
 /// What to fit.
@@ -188,12 +199,20 @@ pub enum FitPlan {
     Linear,
     /// Linear, then every effect the model has.
     All,
-    /// Linear, then the curves/parameters of these effects (added if absent).
+    /// The linear parameters and these effects' (own family when present, added when absent).
     Effects(Vec<Effect>),
+    /// Every effect the model has, plus `add` (absent effects, added), with the curves of
+    /// `richer` in their richer family.
+    Grow {
+        /// Effects to add.
+        add: Vec<Effect>,
+        /// Curve effects to fit in a richer family.
+        richer: Vec<Effect>,
+    },
 }
 
 /// The linear parameters identifiable from `rec`: Re, Bl, Kms, Rms, Le
-/// (+ L2, R2 when the model has that branch); Mms only when a mechanical or
+/// (+ L2, R2 when the model has that branch; Sd with a pressure); Mms only when a mechanical or
 /// acoustic channel is present (from the current alone Bl, Kms, Mms are not
 /// separately identifiable at small signal: Mms stays at the start value).
 pub fn linear_params(s: &Speaker, rec: &Recording) -> Vec<Param> {
@@ -206,6 +225,11 @@ pub fn linear_params(s: &Speaker, rec: &Recording) -> Vec<Param> {
     ];
     if rec.channels.iter().any(|(c, _)| *c != Channel::Current) {
         p.push(Param::LogScale(Scalar::Mms));
+    }
+    // The pressure scales with Sd (a datasheet's Sd is a few percent off, more than a
+    // microphone's calibration tolerance).
+    if rec.channel(Channel::Pressure).is_some() {
+        p.push(Param::LogScale(Scalar::Sd));
     }
     if s.has_l2r2() {
         p.push(Param::LogScale(Scalar::Rest(CurveId::L2)));
@@ -252,16 +276,6 @@ pub fn excursion_trace(
                 .collect()
         }
     })
-}
-
-/// Parameters of the effects present in `s` (its nonlinear curves, bf, thermal, creep).
-pub fn present_nonlinear_params(map: &mut ParamMap) -> Vec<Param> {
-    let present = params::present_effects(&map.base, &map.strengths);
-    let mut out = Vec::new();
-    for e in present {
-        out.extend(params::effect_params(map, e));
-    }
-    out
 }
 
 /// Shortest recording a fit accepts, s: a few periods of a woofer's resonance plus the
@@ -348,8 +362,6 @@ pub fn small_signal_mask(rec: &Recording, mask: &Mask) -> Option<Mask> {
 pub struct StageOutcome {
     /// The fitted speaker.
     pub speaker: Speaker,
-    /// Coefficients of its fitted curves.
-    pub polys: preset_out::KnownPolys,
     /// Nuisance delays (samples) per channel.
     pub delays_samples: Vec<f64>,
     /// Gains per channel.
@@ -387,9 +399,9 @@ impl StageStart<'_> {
     };
 }
 
-/// One Levenberg–Marquardt run of `map`'s parameters (plus the delays when
-/// `fit_delays`) on `rec`/`mask` with engine configuration `cfg`, from `p0`
-/// and `delays`. Returns the outcome (physical parameters only) and the delays.
+/// One Levenberg–Marquardt run of `map`'s parameters (plus the delays when `fit_delays`) on
+/// `rec`/`mask` with engine configuration `cfg`, from the input (zero vector) and `delays`.
+/// Returns the outcome (physical parameters only) and the delays.
 #[allow(clippy::too_many_arguments)]
 fn run_lm(
     map: &ParamMap,
@@ -397,28 +409,30 @@ fn run_lm(
     mask: &Mask,
     cfg: ProcessorConfig,
     opts: &FitOptions,
-    lm_opts: &lm::LmOptions,
-    max_jacobians: Option<usize>,
-    p0: &[f64],
+    max_jacobians: usize,
     delays: &[f64],
     fit_delays: bool,
     progress: &(dyn Fn(&lm::Progress) + Sync),
 ) -> Result<(lm::LmOutcome, Vec<f64>), FitError> {
-    let mut obj = Objective::new(map, rec, mask, cfg, opts.estimate_gain);
+    let mut obj = Objective::new(map, rec, mask, cfg, opts);
     obj.delays_samples = delays.to_vec();
-    // The delays are fitted jointly with the physics (their columns reuse the
-    // simulation). Alternating "estimate delay, fit physics" zig-zags: a far
-    // start model's phase error near resonance looks like delay.
-    let mut p = p0.to_vec();
+    // The delays are fitted jointly with the physics (their columns reuse the simulation).
+    let mut p = map.start_vector();
     if fit_delays {
         obj.delay_params = true;
-        p.extend(delays.iter().copied());
+        p.extend(obj.params_of_delays(delays));
     }
-    let full = lm::minimize_with_budget(&obj, &p, lm_opts, max_jacobians, progress)
+    let lm_opts = lm::LmOptions {
+        max_evaluations: opts.max_evaluations,
+        stepbound: STEPBOUND,
+        tol: LM_TOL,
+        ..Default::default()
+    };
+    let full = lm::minimize_with_budget(&obj, &p, &lm_opts, Some(max_jacobians), progress)
         .ok_or(FitError::NoStart)?;
-    let n = p0.len();
+    let n = map.params.len();
     let delays = if fit_delays {
-        full.params[n..].to_vec()
+        obj.delays_of_params(&full.params[n..])
     } else {
         delays.to_vec()
     };
@@ -430,14 +444,10 @@ fn run_lm(
     Ok((out, delays))
 }
 
-/// Run one stage: fit the parameters of `map` on `mask` (errors reported on
-/// `report_mask`). When the mask holds much more than
-/// [`FitOptions::excerpt_s`], the stage first iterates on an excerpt (a
-/// prefix reaching the whole excursion range) with the iteration engine
-/// configuration, then polishes on all data with a few Jacobians; the
-/// polish uses the cheap configuration only when it agrees with the default
-/// one well below the noise floor. Errors are always reported with the
-/// default configuration.
+/// Run one stage: fit the parameters of `map` (zero = its base model) on `mask`, at most
+/// `max_jacobians` Jacobians, errors reported on `report_mask` with the default engine
+/// configuration. The iterations use the cheap configuration when it agrees with the
+/// default one well below the noise floor at the start.
 #[allow(clippy::too_many_arguments)]
 pub fn fit_stage(
     stage: &str,
@@ -447,6 +457,7 @@ pub fn fit_stage(
     report_mask: &Mask,
     opts: &FitOptions,
     start: &StageStart<'_>,
+    max_jacobians: usize,
     progress: &(dyn Fn(&str, &lm::Progress) + Sync),
 ) -> Result<StageOutcome, FitError> {
     let t0 = std::time::Instant::now();
@@ -454,128 +465,50 @@ pub fn fit_stage(
     let full_cfg = engine_config(fs, opts.oversampling);
     let iter_cfg = engine_config(fs, opts.iteration_oversampling);
     let p0 = map.start_vector();
-    let report_obj = Objective::new(map, rec, mask, full_cfg, opts.estimate_gain);
-    let (mut delays, fit_delays) = match start.delays {
+    let report_obj = Objective::new(map, rec, mask, full_cfg, opts);
+    let (delays, fit_delays) = match start.delays {
         Delays::Fixed(d) => (d.to_vec(), false),
         Delays::Start(d) => (d.to_vec(), opts.estimate_delay),
         Delays::Estimate if opts.estimate_delay => {
-            let mut o = Objective::new(map, rec, mask, iter_cfg, false);
-            o.estimate_delays(&p0, opts.max_delay_s)?;
+            let mut o = Objective::new(map, rec, mask, iter_cfg, opts);
+            o.estimate_delays(&p0)?;
             (o.delays_samples, true)
         }
         Delays::Estimate => (vec![0.0; rec.channels.len()], false),
     };
-    let mut start_frames = None;
+    let reference = report_obj.simulate(&p0)?;
     let before = match start.before {
         Some(b) => b.iter().map(|c| (c.channel, c.error_db)).collect(),
         None => {
-            let f = report_obj.simulate(&p0)?;
-            let b = report_obj.errors_of_frames(&f, &delays, report_mask).0;
-            start_frames = Some(f);
-            b
+            report_obj
+                .errors_of_frames(&reference, &delays, report_mask)
+                .0
+        }
+    };
+    let cfg = if iter_cfg == full_cfg {
+        iter_cfg
+    } else {
+        let cheap = Objective::new(map, rec, mask, iter_cfg, opts).simulate(&p0)?;
+        let floors = excerpt::noise_floors_db(rec);
+        if excerpt::cheap_is_accurate(rec, mask, &cheap, &reference, &floors) {
+            iter_cfg
+        } else {
+            full_cfg
         }
     };
     let cb = |p: &lm::Progress| progress(stage, p);
-    let lm_opts = lm::LmOptions {
-        max_evaluations: opts.max_evaluations,
-        ..Default::default()
-    };
-    let (mut evaluations, mut jacobians) = (0, 0);
-    let mut p = p0.clone();
-    let mut terminations = Vec::new();
-    // 1. An excerpt, when it is much shorter than the data.
-    let min_samples = (opts.excerpt_s * fs).min(usize::MAX as f64) as usize;
-    let mut excerpt_used: Option<(Recording, Mask)> = None;
-    let mut excerpt_std = None;
-    if opts.excerpt_s.is_finite() && (mask.len() as f64) > min_samples as f64 / EXCERPT_WORTH {
-        // Curves must see their range; linear parameters need no coverage.
-        let curves = map.params.iter().any(|p| {
-            matches!(
-                p,
-                Param::Shape(..) | Param::FluxMod(_) | Param::LeCurrent(_)
-            )
-        });
-        let x = if curves {
-            excursion_trace(&map.base, map.strengths, rec, &iter_cfg)?
-        } else {
-            Vec::new()
-        };
-        let end = excerpt::prefix_end(mask, min_samples, &x, EXCERPT_COVERAGE);
-        let n_all = mask.indices.last().map_or(0, |i| i + 1);
-        if (end as f64) < EXCERPT_WORTH * n_all as f64 {
-            let sub = rec.prefix(end);
-            let sub_mask = mask.before(end);
-            let (out, d) = run_lm(
-                map, &sub, &sub_mask, iter_cfg, opts, &lm_opts, None, &p, &delays, fit_delays, &cb,
-            )?;
-            evaluations += out.evaluations;
-            jacobians += out.jacobians;
-            terminations.push(format!(
-                "first {:.2} s: {}",
-                end as f64 / fs,
-                out.termination
-            ));
-            p = out.params;
-            excerpt_std = Some(out.std_errors);
-            delays = d;
-            excerpt_used = Some((sub, sub_mask));
-        }
-    }
-    // 2. All data (unless the caller wants no polish after an excerpt): the
-    // cheap configuration if it is accurate here.
-    let mut out = lm::LmOutcome {
-        params: p.clone(),
-        std_errors: vec![f64::NAN; p.len()],
-        cost_start: f64::NAN,
-        cost_end: f64::NAN,
-        evaluations: 0,
-        jacobians: 0,
-        termination: String::new(),
-        converged: true,
-    };
-    if !(excerpt_used.is_some() && opts.polish_jacobians == 0) {
-        // The check runs on the excerpt when there is one (it reaches the
-        // whole excursion range), else on all data.
-        let cfg = if iter_cfg == full_cfg {
-            iter_cfg
-        } else {
-            let (r, m) = match &excerpt_used {
-                Some((r, m)) => (r, m),
-                None => (rec, mask),
-            };
-            let cheap = Objective::new(map, r, m, iter_cfg, false).simulate(&p)?;
-            let reference = match start_frames.take() {
-                Some(f) if excerpt_used.is_none() => f,
-                _ => Objective::new(map, r, m, full_cfg, false).simulate(&p)?,
-            };
-            let floors = excerpt::noise_floors_db(rec);
-            if excerpt::cheap_is_accurate(r, m, &cheap, &reference, &floors) {
-                iter_cfg
-            } else {
-                full_cfg
-            }
-        };
-        let budget = excerpt_used.as_ref().map(|_| opts.polish_jacobians);
-        let (o, d) = run_lm(
-            map, rec, mask, cfg, opts, &lm_opts, budget, &p, &delays, fit_delays, &cb,
-        )?;
-        evaluations += o.evaluations;
-        jacobians += o.jacobians;
-        terminations.push(format!(
-            "{}{}",
-            if cfg == full_cfg {
-                "all data: "
-            } else {
-                "all data, iteration configuration: "
-            },
-            o.termination
-        ));
-        delays = d;
-        out = o;
-    } else if let Some(se) = excerpt_std.take() {
-        out.std_errors = se;
-    }
-    let (speaker, polys) = map.build(&out.params);
+    let (out, delays) = run_lm(
+        map,
+        rec,
+        mask,
+        cfg,
+        opts,
+        max_jacobians,
+        &delays,
+        fit_delays,
+        &cb,
+    )?;
+    let speaker = map.speaker(&out.params);
     let frames = report_obj.simulate(&out.params)?;
     let (after, gains) = report_obj.errors_of_frames(&frames, &delays, report_mask);
     let report = StageReport {
@@ -583,18 +516,25 @@ pub fn fit_stage(
         params: map
             .params
             .iter()
-            .zip(p0.iter().zip(out.params.iter().zip(&out.std_errors)))
-            .map(|(p, (s, (v, e)))| {
-                let clamped = matches!(p, Param::LogScale(_)) && v.abs() > params::MAX_LOG_SCALE;
+            .zip(out.params.iter().zip(&out.std_errors))
+            .map(|(p, (v, e))| {
+                let creep_k = matches!(p, Param::LogScale(Scalar::CreepK(_)));
+                let lo = if creep_k {
+                    -4.0 * params::MAX_LOG_SCALE
+                } else {
+                    -params::MAX_LOG_SCALE
+                };
+                let clamped =
+                    matches!(p, Param::LogScale(_)) && (*v > params::MAX_LOG_SCALE || *v < lo);
                 ParamReport {
                     name: if clamped {
                         format!("{} (at its bound)", p.name())
                     } else {
                         p.name()
                     },
-                    start: *s,
+                    start: 0.0,
                     value: if matches!(p, Param::LogScale(_)) {
-                        v.clamp(-params::MAX_LOG_SCALE, params::MAX_LOG_SCALE)
+                        v.clamp(lo, params::MAX_LOG_SCALE)
                     } else {
                         *v
                     },
@@ -610,14 +550,21 @@ pub fn fit_stage(
             .into_iter()
             .map(|(channel, error_db)| ChannelError { channel, error_db })
             .collect(),
-        evaluations,
-        jacobians,
-        termination: terminations.join("; "),
+        evaluations: out.evaluations,
+        jacobians: out.jacobians,
+        termination: format!(
+            "{}{}",
+            if cfg == full_cfg {
+                ""
+            } else {
+                "iteration configuration: "
+            },
+            out.termination
+        ),
         seconds: t0.elapsed().as_secs_f64(),
     };
     Ok(StageOutcome {
         speaker,
-        polys,
         delays_samples: delays,
         gains,
         report,
@@ -643,7 +590,70 @@ pub fn check_physical(s: &Speaker, range_m: (f64, f64)) -> Result<(), FitError> 
     Ok(())
 }
 
-/// The staged fit: linear parameters, then the effects of `plan`.
+/// The ends (sample index, exclusive) of the recording's levels in time order: a new level
+/// starts at a segment louder by [`LEVEL_STEP`] than every one before it. The last end is
+/// the recording's length.
+pub fn level_ends(rec: &Recording) -> Vec<usize> {
+    let seg = segment(&rec.voltage, rec.sample_rate_hz, &SegmentOptions::default());
+    let mut ends: Vec<usize> = Vec::new();
+    let mut loudest = 0.0f64;
+    for s in &seg.segments {
+        if s.voltage_rms_v > LEVEL_STEP * loudest {
+            if loudest > 0.0 {
+                // The previous level ends where this louder one starts.
+                ends.push(s.span.start);
+            }
+            loudest = s.voltage_rms_v;
+        }
+    }
+    ends.push(rec.len());
+    ends.dedup();
+    ends
+}
+
+/// The parameters of `plan` on top of the linear ones, for a map whose base is `model`.
+/// Effects to add are switched on and given start values (see [`params::effect_params`]).
+fn plan_params(map: &mut ParamMap, plan: &FitPlan, rec: &Recording) -> Vec<Param> {
+    let mut ps = linear_params(&map.base, rec);
+    let present = params::present_effects(&map.base, &map.strengths);
+    match plan {
+        FitPlan::Linear => {}
+        FitPlan::All => ps.extend(params::present_params(map)),
+        FitPlan::Effects(list) => {
+            for e in list {
+                if present.contains(e) {
+                    ps.extend(params::own_params(map, *e));
+                } else {
+                    ps.extend(params::effect_params(map, *e));
+                }
+            }
+        }
+        FitPlan::Grow { add, richer } => {
+            for e in &present {
+                if richer.contains(e) {
+                    ps.extend(params::richer_params(map, *e));
+                } else {
+                    ps.extend(params::own_params(map, *e));
+                }
+            }
+            for e in add.iter().filter(|e| !present.contains(e)) {
+                ps.extend(params::effect_params(map, *e));
+            }
+        }
+    }
+    ps
+}
+
+/// The fit, by continuation over the recording's levels (issue 11):
+/// 1. the linear parameters on the small-signal part (the input's curves held);
+/// 2. every parameter of `plan` on each prefix of the recording that ends with a louder
+///    level ([`level_ends`]), at most [`FitOptions::level_jacobians`] Jacobians each;
+/// 3. every parameter on all of `mask`, at most [`FitOptions::final_jacobians`].
+///
+/// Every stage starts at the model the previous one ended with (all parameters zero), each
+/// curve corrected in its own family. The result is never worse than the input on `mask`:
+/// when it would be (a continuation stage led astray), the input is returned and the last
+/// stage says so.
 pub fn fit_staged(
     start: &Speaker,
     strengths: Strengths,
@@ -659,97 +669,158 @@ pub fn fit_staged(
     check_data(rec)?;
     let cfg = engine_config(rec.sample_rate_hz, opts.oversampling);
     let (range, i_peak) = covered_range(start, strengths, rec, &cfg)?;
-    let mut stages = Vec::new();
-    // Stage 1: linear.
+    let start = &params::restricted_to(start, range);
+    let mut stages: Vec<StageReport> = Vec::new();
+    // The input's error on all of `mask`: the result is never worse.
+    let input_after: Vec<ChannelError> = {
+        let map = ParamMap::new(start.clone(), strengths, range, i_peak);
+        let mut o = Objective::new(&map, rec, mask, cfg, opts);
+        if opts.estimate_delay {
+            o.estimate_delays(&[])?;
+        }
+        let f = o.simulate(&[])?;
+        o.errors_of_frames(&f, &o.delays_samples, mask)
+            .0
+            .into_iter()
+            .map(|(channel, error_db)| ChannelError { channel, error_db })
+            .collect()
+    };
+    // Stage 1: linear, on the small-signal part (a prefix of the recording holding it).
     let mut map = ParamMap::new(start.clone(), strengths, range, i_peak);
-    for p in linear_params(start, rec) {
-        map.push(p);
-    }
+    map.extend(linear_params(start, rec));
     let small = small_signal_mask(rec, mask);
     let lin_mask = small.as_ref().unwrap_or(mask);
-    // The linear parameters need less data than the curves; when the curves
-    // follow (and refit the linear parameters on all data) no polish here.
-    let lin_opts = FitOptions {
-        excerpt_s: opts.excerpt_s / 4.0,
-        polish_jacobians: if *plan == FitPlan::Linear {
-            opts.polish_jacobians
-        } else {
-            0
-        },
-        ..*opts
+    let lin_end = lin_mask.indices.last().map_or(rec.len(), |i| i + 1);
+    let lin_rec = if lin_end < rec.len() {
+        rec.prefix(lin_end)
+    } else {
+        rec.clone()
     };
-    let o = fit_stage(
-        "linear",
-        &map,
-        rec,
-        lin_mask,
-        mask,
-        &lin_opts,
-        &StageStart::ESTIMATE,
-        progress,
-    )?;
-    let (mut spk, mut polys, mut delays, mut gains) =
-        (o.speaker, o.polys, o.delays_samples, o.gains);
-    stages.push(o.report);
-    let mut st = map.strengths;
-    // Stage 2: nonlinear (+ linear again, on all data).
-    if *plan != FitPlan::Linear {
-        let mut map2 = ParamMap::new(spk.clone(), st, range, i_peak);
-        let mut ps = linear_params(&spk, rec);
-        match plan {
-            FitPlan::All => ps.extend(present_nonlinear_params(&mut map2)),
-            FitPlan::Effects(list) => {
-                for e in list {
-                    ps.extend(params::effect_params(&mut map2, *e));
-                }
-            }
-            FitPlan::Linear => {}
-        }
-        for p in ps {
-            map2.push(p);
-        }
-        let before = stages.last().map(|s: &StageReport| s.after.clone());
+    let (mut spk, mut delays, mut gains) = (start.clone(), Vec::new(), Vec::new());
+    if opts.continuation || *plan == FitPlan::Linear {
         let o = fit_stage(
-            "nonlinear",
-            &map2,
-            rec,
-            mask,
-            mask,
+            "linear",
+            &map,
+            &lin_rec,
+            lin_mask,
+            lin_mask,
             opts,
-            &StageStart {
-                delays: Delays::Start(&delays),
-                before: before.as_deref(),
-            },
+            &StageStart::ESTIMATE,
+            opts.linear_jacobians,
             progress,
         )?;
-        // The stage re-expresses the curves in its own families (polynomials over the
-        // covered range); when the model it was given already fits better than anything in
-        // those families, keep that model instead of a worse fit.
-        let mean_db =
-            |e: &[ChannelError]| e.iter().map(|c| c.error_db).sum::<f64>() / e.len().max(1) as f64;
-        let worse = before
-            .as_deref()
-            .is_some_and(|b| mean_db(&o.report.after) > mean_db(b) + STAGE_REJECT_DB);
-        let mut report = o.report;
-        if worse {
-            report.termination = format!(
-                "{}; rejected: its curve families fit worse than the input model \
-                 ({:.1} dB against {:.1} dB, mean over channels), the input model is kept",
-                report.termination,
-                mean_db(&report.after),
-                before.as_deref().map_or(f64::NAN, mean_db)
-            );
-            stages.push(report);
+        (spk, delays, gains) = (o.speaker, o.delays_samples, o.gains);
+        stages.push(o.report);
+    }
+    let mut st = strengths;
+    if *plan != FitPlan::Linear {
+        // The plan's parameters are set up once on the linear result; effects added here
+        // are present from then on, and every later stage fits them in their own family.
+        let mut map = ParamMap::new(spk.clone(), st, range, i_peak);
+        let ps = plan_params(&mut map, plan, rec);
+        map.extend(ps);
+        let ends = level_ends(rec);
+        let stage_ends = if ends.len() > 1 && opts.continuation {
+            ends[1..].to_vec()
         } else {
-            stages.push(report);
+            vec![rec.len()]
+        };
+        let n_all = mask.indices.last().map_or(0, |i| i + 1);
+        let zeros = vec![0.0; rec.channels.len()];
+        let mut first = true;
+        for (k, &end) in stage_ends.iter().enumerate() {
+            let last = end >= n_all || k + 1 == stage_ends.len();
+            let (sub, sub_mask) = if last {
+                (rec.clone(), mask.clone())
+            } else {
+                (rec.prefix(end), mask.before(end))
+            };
+            if !last && sub_mask.len() < 1000 {
+                continue;
+            }
+            if !first {
+                // Rebase: the previous stage's model is this one's zero.
+                let (mut m, mut ps) = (ParamMap::new(spk.clone(), st, range, i_peak), Vec::new());
+                ps.extend(linear_params(&spk, rec));
+                ps.extend(params::present_params(&m));
+                // A richer family once chosen stays: the curve now holds it.
+                m.extend(ps);
+                map = m;
+            }
+            first = false;
+            let name = if last {
+                "all data".to_string()
+            } else {
+                format!("up to {:.2} s", end as f64 / rec.sample_rate_hz)
+            };
+            let budget = if last {
+                opts.final_jacobians
+            } else {
+                opts.level_jacobians
+            };
+            let o = fit_stage(
+                &name,
+                &map,
+                &sub,
+                &sub_mask,
+                &sub_mask,
+                opts,
+                // Every stage's delays start at zero: an earlier stage's may sit at their
+                // bound standing in for model error this stage removes, and a bounded
+                // parameter at its bound barely moves.
+                &StageStart {
+                    delays: Delays::Start(&zeros),
+                    before: None,
+                },
+                budget,
+                progress,
+            )?;
             spk = o.speaker;
+            st = map.strengths;
             delays = o.delays_samples;
             gains = o.gains;
-            polys.extend(o.polys);
-            st = map2.strengths;
+            stages.push(o.report);
+            if last {
+                break;
+            }
+        }
+        // Never worse than the input on all data.
+        let mean_db =
+            |e: &[ChannelError]| e.iter().map(|c| c.error_db).sum::<f64>() / e.len().max(1) as f64;
+        if let Some(last) = stages.last_mut() {
+            if mean_db(&last.after) > mean_db(&input_after) {
+                last.termination = format!(
+                    "{}; rejected: {:.1} dB is worse than the input model's {:.1} dB (mean over \
+                     channels), the input model is kept",
+                    last.termination,
+                    mean_db(&last.after),
+                    mean_db(&input_after)
+                );
+                spk = start.clone();
+                st = strengths;
+            }
         }
     }
     check_physical(&spk, range)?;
+    let physics_only = {
+        let map = ParamMap::new(spk.clone(), st, range, i_peak);
+        let o = Objective::new(
+            &map,
+            rec,
+            mask,
+            cfg,
+            &FitOptions {
+                estimate_gain: false,
+                ..*opts
+            },
+        );
+        let f = o.simulate(&[])?;
+        o.errors_of_frames(&f, &vec![0.0; rec.channels.len()], mask)
+            .0
+            .into_iter()
+            .map(|(channel, error_db)| ChannelError { channel, error_db })
+            .collect()
+    };
     let nuisance = rec
         .channels
         .iter()
@@ -757,10 +828,10 @@ pub fn fit_staged(
         .map(|((c, _), (d, g))| (*c, d / rec.sample_rate_hz, *g))
         .collect();
     Ok(FitResult {
-        polys,
         speaker: spk,
         strengths: st,
         nuisance,
         stages,
+        physics_only,
     })
 }

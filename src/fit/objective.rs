@@ -3,8 +3,9 @@
 //! channel's nuisance delay and (optionally) least-squares gain.
 //!
 //! Residual of channel c at sample n: `w_c·(m_c[n] − g_c·p_c[n − d_c])` with
-//! `w_c = 1/(rms_c·√N)`, so the cost `½Σr²` is half the sum over channels of
-//! the squared normalised RMS errors. A penalty keeps Bl, Kms and Le above
+//! `w_c = 10^((−70 − floor_c)/20)/(rms_c·√N)`: the residual in units of the channel's own
+//! noise (its floor from the silences, dB re its RMS), so the cost `½Σr²` is the maximum-
+//! likelihood one, and a channel at a −70 dB floor weighs as its normalised RMS error. A penalty keeps Bl, Kms and Le above
 //! 5 % of their rest values over the covered range (never unphysical curves).
 
 use super::lm::Residuals;
@@ -14,6 +15,10 @@ use crate::compare::{align, fft, ratio_db};
 use crate::engine::{EngineError, Frame, Output, Processor, ProcessorConfig};
 use crate::model::Speaker;
 use std::sync::{Arc, Mutex};
+
+/// The noise floor (dB re the channel's RMS) at which a channel's residual weighs as its
+/// normalised RMS error; a channel without silences to measure its floor is taken to be here.
+pub const REFERENCE_FLOOR_DB: f64 = -70.0;
 
 /// Relative floor for positive curves inside the covered range.
 pub const MIN_RELATIVE_CURVE: f64 = 0.05;
@@ -66,8 +71,15 @@ pub struct Objective<'a> {
     pub mask: &'a Mask,
     /// Nuisance delay per channel (samples), in `rec.channels` order.
     pub delays_samples: Vec<f64>,
-    /// Estimate a gain per channel at every evaluation.
+    /// Estimate a gain per channel at every evaluation (least squares, clamped to
+    /// ±`gain_tolerance` of 1; the reference channel keeps 1).
     pub estimate_gain: bool,
+    /// Calibration tolerance of the estimated gains.
+    pub gain_tolerance: f64,
+    /// Index (in `rec.channels`) of the reference channel whose gain is 1.
+    pub reference_channel: Option<usize>,
+    /// Largest |delay|, samples.
+    pub max_delay_samples: f64,
     /// The delays are optimiser parameters: the vector is `[physics…, delay per channel…]`.
     /// Their Jacobian columns reuse the last simulation (no engine run).
     pub delay_params: bool,
@@ -82,15 +94,22 @@ impl<'a> Objective<'a> {
         rec: &'a Recording,
         mask: &'a Mask,
         config: ProcessorConfig,
-        estimate_gain: bool,
+        opts: &super::FitOptions,
     ) -> Self {
         let n = mask.len().max(1) as f64;
+        // Maximum likelihood: each channel's residual in units of its own noise (the floor
+        // from the silences), so a noisier channel (a microphone at −60 dB against sensors
+        // at −70 dB) counts for what it can tell. Scaled so a channel at the reference floor
+        // weighs as its normalised RMS error.
+        let floors = super::excerpt::noise_floors_db(rec);
         let weights = rec
             .channels
             .iter()
-            .map(|(_, d)| {
+            .zip(floors)
+            .map(|((_, d), floor)| {
                 let ms = mask.indices.iter().map(|&i| d[i] * d[i]).sum::<f64>() / n;
-                1.0 / (ms.sqrt().max(1e-300) * n.sqrt())
+                let f = floor.unwrap_or(REFERENCE_FLOOR_DB).clamp(-100.0, -20.0);
+                10f64.powf((REFERENCE_FLOOR_DB - f) / 20.0) / (ms.sqrt().max(1e-300) * n.sqrt())
             })
             .collect();
         Objective {
@@ -100,7 +119,18 @@ impl<'a> Objective<'a> {
             config,
             mask,
             delays_samples: vec![0.0; rec.channels.len()],
-            estimate_gain,
+            estimate_gain: opts.estimate_gain,
+            gain_tolerance: opts.gain_tolerance,
+            reference_channel: rec
+                .channels
+                .iter()
+                .position(|(c, _)| *c == Channel::Displacement)
+                .or_else(|| {
+                    rec.channels
+                        .iter()
+                        .position(|(c, _)| *c == Channel::Current)
+                }),
+            max_delay_samples: opts.max_delay_samples,
             delay_params: false,
             weights,
             last: Mutex::new(None),
@@ -194,18 +224,55 @@ impl<'a> Objective<'a> {
         self.delay_all(&self.raw_channels(frames), &self.delays_samples)
     }
 
-    /// Estimate the nuisance delays from the prediction of `v` (all samples).
-    pub fn estimate_delays(&mut self, v: &[f64], max_delay_s: f64) -> Result<(), EngineError> {
+    /// Whether channel `k` is the pressure while Sd is a parameter: Sd scales the pressure
+    /// alone, exactly as its gain does, so the gain stays 1 and Sd carries the scale (the
+    /// microphone's calibration error goes into the fitted Sd).
+    fn pressure_scaled_by_sd(&self, k: usize) -> bool {
+        self.rec
+            .channels
+            .get(k)
+            .is_some_and(|(c, _)| *c == Channel::Pressure)
+            && self
+                .map
+                .params
+                .contains(&super::params::Param::LogScale(super::params::Scalar::Sd))
+    }
+
+    /// The delays clamped to ±`max_delay_samples`.
+    pub fn clamp_delays(&self, d: &[f64]) -> Vec<f64> {
+        let m = self.max_delay_samples.abs();
+        d.iter().map(|v| v.clamp(-m, m)).collect()
+    }
+
+    /// The delays (samples) of optimiser parameters `p`: `D·tanh(p/D)`, D the bound, so a
+    /// delay approaches its bound smoothly and never sticks there with a zero gradient
+    /// (a clamp would: a candidate starting at the base's bound could not move back).
+    pub fn delays_of_params(&self, p: &[f64]) -> Vec<f64> {
+        let m = self.max_delay_samples.abs().max(1e-9);
+        p.iter().map(|v| m * (v / m).tanh()).collect()
+    }
+
+    /// The optimiser parameters of delays `d` (inverse of [`Self::delays_of_params`]).
+    pub fn params_of_delays(&self, d: &[f64]) -> Vec<f64> {
+        let m = self.max_delay_samples.abs().max(1e-9);
+        d.iter()
+            .map(|v| m * (v / m).clamp(-0.999, 0.999).atanh())
+            .collect()
+    }
+
+    /// Estimate the nuisance delays from the prediction of `v` (all samples), within
+    /// ±`max_delay_samples`.
+    pub fn estimate_delays(&mut self, v: &[f64]) -> Result<(), EngineError> {
         let n = self.n_physical().min(v.len());
         let frames = self.simulate(&v[..n])?;
-        let max = max_delay_s * self.rec.sample_rate_hz;
+        let max = self.max_delay_samples;
         self.delays_samples = self
             .rec
             .channels
             .iter()
             .map(|(c, m)| {
                 let p: Vec<f64> = frames.iter().map(|f| c.of(f)).collect();
-                align::estimate_delay_samples(m, &p, max)
+                align::estimate_delay_samples(m, &p, max).clamp(-max, max)
             })
             .collect();
         Ok(())
@@ -217,8 +284,12 @@ impl<'a> Objective<'a> {
             .channels
             .iter()
             .zip(predicted)
-            .map(|((_, m), p)| {
-                if !self.estimate_gain {
+            .enumerate()
+            .map(|(k, ((_, m), p))| {
+                if !self.estimate_gain
+                    || Some(k) == self.reference_channel
+                    || self.pressure_scaled_by_sd(k)
+                {
                     return 1.0;
                 }
                 let (mut mp, mut pp) = (0.0, 0.0);
@@ -226,8 +297,9 @@ impl<'a> Objective<'a> {
                     mp += m[i] * p[i];
                     pp += p[i] * p[i];
                 }
+                let t = self.gain_tolerance.abs();
                 if pp > 0.0 {
-                    mp / pp
+                    (mp / pp).clamp(1.0 - t, 1.0 + t)
                 } else {
                     1.0
                 }
@@ -294,13 +366,19 @@ impl<'a> Objective<'a> {
 
 impl Residuals for Objective<'_> {
     fn residuals(&self, v: &[f64]) -> Option<Vec<f64>> {
+        let carried = self.delay_params && v.len() == self.n_physical() + self.rec.channels.len();
         let (phys, delays) = self.split(v);
+        let delays = if carried {
+            self.delays_of_params(delays)
+        } else {
+            self.clamp_delays(delays)
+        };
         let s = self.map.speaker(phys);
         let penalty = self.penalty(&s);
         let mut out = Vec::with_capacity(self.residual_len());
         match self.raw(phys) {
             Some(raw) => {
-                let pred = self.delay_all(&raw, delays);
+                let pred = self.delay_all(&raw, &delays);
                 let gains = self.gains(&pred);
                 for (((_, m), p), (g, w)) in self
                     .rec

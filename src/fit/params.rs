@@ -1,21 +1,25 @@
 //! The fit's parameter vector and how it maps onto a [`Speaker`].
 //!
-//! Every parameter is normalised to order 1 so one finite-difference step and
-//! one trust region fit all:
-//! - positive scalars (Re, Mms, Rms, the rest values of Bl, Kms, Le, L2, R2,
-//!   thermal and creep constants) are `log(value / start value)`;
-//! - curve shapes are relative polynomials over the covered excursion `X`:
-//!   `P(x) = P0·e^s·(1 + Σ_k a_k·(x/X)^k)`, so `a_k` is the relative change
-//!   at full excursion;
-//! - flux modulation is `bf(x) = (Bl0/I_ref)·Σ_k b_k·(x/X)^k` (it has no
-//!   rest value to be relative to), `I_ref` the peak current;
-//! - Le(i) is `g(i) = L(i)/L(0) = 1 + Σ_k c_k·(i/I_ref)^k` over ±1.1·I_ref
-//!   (g(0) = 1 by construction, as the model requires).
+//! Every parameter is normalised to order 1 and is **zero at the input model**, so that
+//! iteration 0 of every fit *is* the input and a fit can only improve on it (issue 11):
+//! - positive scalars (Re, Mms, Rms, Sd, the rest values of Bl, Kms, Le, L2, R2, thermal and
+//!   creep constants) are `log(value / input value)`;
+//! - a curve `P(x)` gets an additive correction in its own family,
+//!   `P(x) = e^s·[P_in(x) + P_in(0)·Σ_k d_k·(T_k(u) − T_k(0))]`, `u = x/X`, `T_k` the
+//!   Chebyshev polynomials and `X` the covered excursion. `T_k(u) − T_k(0)` vanishes at rest,
+//!   so `d_k` changes the shape and never the rest value; Chebyshev terms keep the columns of
+//!   the Jacobian well conditioned over `|u| ≤ 1`. A polynomial input stays a polynomial of
+//!   its degree and parity (an 8th-order LSI Bl(x) keeps 8 orders, an even Kms(x) stays even),
+//!   a table input gets the correction at its knots ([`Family`]);
+//! - flux modulation adds `(Bl0/I_ref)·Σ_k b_k·u^k` to the input's bf(x) (k ≥ 0);
+//! - Le(i) adds `Σ_k c_k·(i/I_ref)^k` (k ≥ 1) to the input's `g(i) = L(i)/L(0)`, so `g(0) = 1`
+//!   as the model requires.
 //!
-//! A curve whose shape is not fitted keeps the start model's shape, scaled.
+//! A richer family (higher degree, the missing parity) is only used when asked: the diagnosis
+//! offers it as a candidate, `fit --richer` takes it ([`Extent::Richer`]).
 
 use crate::model::speaker::ALPHA_COPPER_PER_K;
-use crate::model::{Creep, CreepElement, Curve, Effect, Speaker, Strengths};
+use crate::model::{Creep, CreepElement, CreepForm, Curve, Effect, Speaker, Strengths};
 use serde::Serialize;
 
 /// A curve of the model.
@@ -34,7 +38,8 @@ pub enum CurveId {
 }
 
 impl CurveId {
-    fn get(self, s: &Speaker) -> &Curve {
+    /// The curve of `s`.
+    pub fn get(self, s: &Speaker) -> &Curve {
         match self {
             CurveId::Bl => &s.bl,
             CurveId::Kms => &s.kms,
@@ -62,6 +67,17 @@ impl CurveId {
             CurveId::R2 => "r2",
         }
     }
+    /// The curve of an effect (`None` for effects that are not a curve over x).
+    pub fn of_effect(e: Effect) -> Option<CurveId> {
+        Some(match e {
+            Effect::Bl => CurveId::Bl,
+            Effect::Kms => CurveId::Kms,
+            Effect::Le => CurveId::Le,
+            Effect::L2 => CurveId::L2,
+            Effect::R2 => CurveId::R2,
+            _ => return None,
+        })
+    }
     const ALL: [CurveId; 5] = [
         CurveId::Bl,
         CurveId::Kms,
@@ -80,6 +96,8 @@ pub enum Scalar {
     Mms,
     /// Rms (N·s/m).
     Rms,
+    /// Sd (m²): only the pressure sees it (in an infinite baffle).
+    Sd,
     /// Rest value of a curve (scales the whole curve).
     Rest(CurveId),
     /// R_TV (K/W).
@@ -92,105 +110,210 @@ pub enum Scalar {
     CreepTau(usize),
 }
 
-/// One fitted parameter.
+/// One fitted parameter (zero at the input model).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub enum Param {
-    /// `log(value/start)` of a positive scalar.
+    /// `log(value/input)` of a positive scalar.
     LogScale(Scalar),
-    /// Relative shape coefficient `a_k` of a curve (k ≥ 1).
+    /// Chebyshev correction `d_k` (k ≥ 1) of a curve, relative to its rest value.
     Shape(CurveId, u32),
-    /// Flux modulation coefficient `b_k` (k ≥ 0).
+    /// Flux-modulation correction `b_k` (k ≥ 0).
     FluxMod(u32),
-    /// Le(i) coefficient `c_k` (k ≥ 1) of `g(i) = L(i)/L(0) = 1 + Σ_k c_k·(i/I_ref)^k`.
+    /// Le(i) correction `c_k` (k ≥ 1) of `g(i) = L(i)/L(0)`.
     LeCurrent(u32),
 }
 
 impl Param {
-    /// A readable name: `re`, `bl.a2`, `bf.b0`, `thermal.r_tv`, `creep0.k`.
+    /// A readable name: `re`, `bl.d2`, `bf.b0`, `thermal.r_tv`, `creep0.k`.
     pub fn name(&self) -> String {
         match self {
             Param::LogScale(s) => match s {
                 Scalar::Re => "re".into(),
                 Scalar::Mms => "mms".into(),
                 Scalar::Rms => "rms".into(),
+                Scalar::Sd => "sd".into(),
                 Scalar::Rest(c) => c.key().into(),
                 Scalar::ThermalR => "thermal.r_tv".into(),
                 Scalar::ThermalC => "thermal.c_tv".into(),
                 Scalar::CreepK(i) => format!("creep{i}.k"),
                 Scalar::CreepTau(i) => format!("creep{i}.tau"),
             },
-            Param::Shape(c, k) => format!("{}.a{k}", c.key()),
+            Param::Shape(c, k) => format!("{}.d{k}", c.key()),
             Param::FluxMod(k) => format!("bf.b{k}"),
             Param::LeCurrent(k) => format!("le_i.c{k}"),
         }
     }
 }
 
-/// Polynomial orders used when an effect's curve is fitted.
-pub fn shape_order(c: CurveId) -> u32 {
+/// Which correction family a curve gets.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Extent {
+    /// The input's own family: a polynomial's degree and parity, a table's knots (order
+    /// [`TABLE_ORDER`]); nothing for a constant.
+    Own,
+    /// A richer family: both parities, two orders more (at least [`added_order`]).
+    Richer,
+}
+
+/// Correction order of a table curve in its own family.
+pub const TABLE_ORDER: u32 = 6;
+
+/// Polynomial order of a curve newly added to a model (it was constant).
+pub fn added_order(c: CurveId) -> u32 {
     match c {
         CurveId::Bl | CurveId::Kms => 4,
         CurveId::Le | CurveId::L2 | CurveId::R2 => 2,
     }
 }
 
+/// The correction orders of `curve` (curve `c` of the input) in `extent`.
+pub fn shape_orders(c: CurveId, curve: &Curve, extent: Extent) -> Vec<u32> {
+    if curve.is_constant() {
+        return match extent {
+            Extent::Own => Vec::new(),
+            Extent::Richer => (1..=added_order(c)).collect(),
+        };
+    }
+    match (curve.polynomial_coeffs(), extent) {
+        (Some(p), Extent::Own) => {
+            let degree = p.iter().rposition(|a| *a != 0.0).unwrap_or(0) as u32;
+            let has = |parity: u32| (1..=degree).any(|k| k % 2 == parity && p[k as usize] != 0.0);
+            let (odd, even) = (has(1), has(0));
+            (1..=degree)
+                .filter(|k| if k % 2 == 1 { odd } else { even })
+                .collect()
+        }
+        (Some(p), Extent::Richer) => {
+            let degree = p.iter().rposition(|a| *a != 0.0).unwrap_or(0) as u32;
+            (1..=(degree + 2).max(added_order(c))).collect()
+        }
+        (None, Extent::Own) => (1..=TABLE_ORDER).collect(),
+        (None, Extent::Richer) => (1..=TABLE_ORDER + 2).collect(),
+    }
+}
+
 /// Largest |log-scale| of a positive scalar (e³ ≈ 20).
 pub const MAX_LOG_SCALE: f64 = 3.0;
 
-/// Order of the flux-modulation polynomial (b_0 … b_n).
+/// Order of the flux-modulation correction (b_0 … b_n).
 pub const BF_ORDER: u32 = 1;
 
-/// Order of the Le(i) polynomial g(i) (c_1 … c_n): an asymmetric (c_1) and a
-/// symmetric (c_2) change of the inductance with current.
+/// Order of the Le(i) correction (c_1 … c_n): an asymmetric (c_1) and a symmetric (c_2)
+/// change of the inductance with current.
 pub const LE_I_ORDER: u32 = 2;
 
 /// The fitted g(i) is defined over ±this × I_ref (the peak current).
 pub const LE_I_RANGE: f64 = 1.1;
 
-/// The start model, the covered range and the parameter list: turns a
-/// parameter vector into a [`Speaker`] and [`Strengths`].
+/// Time constants of the creep branches a fit adds (s): one per decade over the
+/// recordings' time scales (a 6 s recording cannot tell slower ones from Kms).
+pub const ADDED_CREEP_TAUS_S: [f64; 3] = [0.005, 0.05, 0.5];
+
+/// Stiffness of each added creep branch, relative to Kms(0).
+pub const ADDED_CREEP_K_RATIO: f64 = 0.03;
+
+/// The input model, the covered range and the parameter list: turns a parameter vector into
+/// a [`Speaker`] and [`Strengths`].
 #[derive(Clone, Debug)]
 pub struct ParamMap {
-    /// The start model.
+    /// The input model (every parameter zero).
     pub base: Speaker,
     /// Effect strengths of the model (effects without parameters are switched here).
     pub strengths: Strengths,
-    /// Covered excursion range (m): fitted curves are defined here.
+    /// Covered excursion range (m): corrections are defined here.
     pub range_m: (f64, f64),
     /// Normalising excursion X (m).
     pub x_ref_m: f64,
-    /// Normalising current I_ref (A) of the flux modulation.
+    /// Normalising current I_ref (A) of the flux modulation and Le(i).
     pub i_ref_a: f64,
     /// The parameters, in vector order.
     pub params: Vec<Param>,
 }
 
-/// Least-squares relative polynomial `c(x)/c0 − 1 ≈ Σ_{k=1..n} a_k u^k`, u = x/X, on a grid.
-fn project_shape(curve: &Curve, range: (f64, f64), x_ref: f64, order: u32) -> Vec<f64> {
-    let c0 = curve.rest();
-    if curve.is_constant() || c0 == 0.0 || order == 0 {
-        return vec![0.0; order as usize];
+/// Monomial coefficients (ascending powers of u) of `Σ_k d_k·(T_k(u) − T_k(0))`.
+fn chebyshev_correction(terms: &[(u32, f64)]) -> Vec<f64> {
+    let n = terms.iter().map(|t| t.0).max().unwrap_or(0) as usize;
+    let mut out = vec![0.0; n + 1];
+    // T_0 = 1, T_1 = u, T_{k+1} = 2u·T_k − T_{k−1}.
+    let mut prev = vec![1.0];
+    let mut cur = vec![0.0, 1.0];
+    let mut t = vec![prev.clone(), cur.clone()];
+    for _ in 2..=n {
+        let mut next = vec![0.0; cur.len() + 1];
+        for (j, c) in cur.iter().enumerate() {
+            next[j + 1] += 2.0 * c;
+        }
+        for (j, p) in prev.iter().enumerate() {
+            next[j] -= p;
+        }
+        prev = std::mem::replace(&mut cur, next);
+        t.push(cur.clone());
     }
-    let n = 61;
-    let n_c = order as usize;
-    let mut ata = nalgebra::DMatrix::<f64>::zeros(n_c, n_c);
-    let mut atb = nalgebra::DVector::<f64>::zeros(n_c);
-    for i in 0..n {
-        let x = range.0 + (range.1 - range.0) * i as f64 / (n - 1) as f64;
-        let u = x / x_ref;
-        let y = curve.value(x) / c0 - 1.0;
-        let row: Vec<f64> = (1..=order).map(|k| u.powi(k as i32)).collect();
-        for a in 0..n_c {
-            atb[a] += row[a] * y;
-            for b in 0..n_c {
-                ata[(a, b)] += row[a] * row[b];
+    for &(k, d) in terms {
+        for (j, c) in t[k as usize].iter().enumerate() {
+            out[j] += d * c;
+        }
+        out[0] -= d * t[k as usize][0];
+    }
+    out
+}
+
+/// `curve + add` (SI ascending powers) in the curve's own family: a polynomial over the
+/// intersection of its range with `range` (the whole `range` for a constant), a table with
+/// `add` evaluated at each knot clamped into `range`. The positive flag is kept.
+pub fn add_polynomial(curve: &Curve, add: &[f64], range: (f64, f64)) -> Curve {
+    if add.iter().all(|a| *a == 0.0) {
+        return curve.clone();
+    }
+    let horner = |x: f64| add.iter().rev().fold(0.0, |acc, a| acc * x + a);
+    let out = if let Some((xs, ys)) = curve.table_points() {
+        let ys = xs
+            .iter()
+            .zip(ys)
+            .map(|(x, y)| y + horner(x.clamp(range.0, range.1)))
+            .collect();
+        Curve::table(xs.to_vec(), ys)
+    } else {
+        let p = curve.polynomial_coeffs().unwrap_or(&[0.0]);
+        let n = p.len().max(add.len());
+        let sum = (0..n)
+            .map(|k| p.get(k).copied().unwrap_or(0.0) + add.get(k).copied().unwrap_or(0.0))
+            .collect();
+        let (lo, hi) = curve.range_m();
+        let r = if curve.is_constant() {
+            range
+        } else {
+            (lo.max(range.0), hi.min(range.1))
+        };
+        Curve::polynomial(sum, r)
+    };
+    if curve.is_positive() {
+        out.positive()
+    } else {
+        out
+    }
+}
+
+/// `s` with every non-constant polynomial curve's range narrowed to `range` (its
+/// intersection with it): identical wherever the data take the coil, and no high-order
+/// polynomial is trusted (or costs the engine a higher rate for stability) beyond the data.
+pub fn restricted_to(s: &Speaker, range: (f64, f64)) -> Speaker {
+    let mut out = s.clone();
+    for c in CurveId::ALL {
+        let curve = c.get(s);
+        if curve.is_constant() {
+            continue;
+        }
+        if let Some(p) = curve.polynomial_coeffs() {
+            let (lo, hi) = curve.range_m();
+            let r = (lo.max(range.0), hi.min(range.1));
+            if r != (lo, hi) && r.0 < r.1 {
+                let n = Curve::polynomial(p.to_vec(), r);
+                *c.get_mut(&mut out) = if curve.is_positive() { n.positive() } else { n };
             }
         }
     }
-    ata.lu()
-        .solve(&atb)
-        .map(|v| v.as_slice().to_vec())
-        .unwrap_or_else(|| vec![0.0; n_c])
+    out
 }
 
 impl ParamMap {
@@ -207,195 +330,135 @@ impl ParamMap {
         }
     }
 
-    /// Adds a parameter (ignored if present) and returns its start value.
-    pub fn push(&mut self, p: Param) -> Option<f64> {
+    /// Adds a parameter (ignored if present); true when it was added.
+    pub fn push(&mut self, p: Param) -> bool {
         if self.params.contains(&p) {
-            return None;
+            return false;
         }
         self.params.push(p);
-        Some(self.start_value(&p))
+        true
     }
 
-    /// The start value of a parameter: 0 for scales, the projection of the
-    /// start curve for shapes, the start model's bf for flux modulation.
-    pub fn start_value(&self, p: &Param) -> f64 {
-        match p {
-            Param::LogScale(_) => 0.0,
-            Param::Shape(c, k) => {
-                let order = shape_order(*c).max(*k);
-                project_shape(c.get(&self.base), self.range_m, self.x_ref_m, order)[*k as usize - 1]
-            }
-            Param::FluxMod(k) => {
-                let scale = self.base.bl.rest() / self.i_ref_a;
-                // Least squares of bf(x)/scale on the same basis (order BF_ORDER).
-                let n = 41;
-                let order = BF_ORDER.max(*k) as usize;
-                let mut ata = nalgebra::DMatrix::<f64>::zeros(order + 1, order + 1);
-                let mut atb = nalgebra::DVector::<f64>::zeros(order + 1);
-                for i in 0..n {
-                    let x = self.range_m.0
-                        + (self.range_m.1 - self.range_m.0) * i as f64 / (n - 1) as f64;
-                    let u = x / self.x_ref_m;
-                    let y = self.base.bf.value(x) / scale;
-                    for a in 0..=order {
-                        atb[a] += u.powi(a as i32) * y;
-                        for b in 0..=order {
-                            ata[(a, b)] += u.powi((a + b) as i32);
-                        }
-                    }
-                }
-                ata.lu().solve(&atb).map(|v| v[*k as usize]).unwrap_or(0.0)
-            }
-            Param::LeCurrent(k) => self.le_i_start(LE_I_ORDER.max(*k))[*k as usize - 1],
+    /// Adds each of `ps` (ignoring those present).
+    pub fn extend(&mut self, ps: impl IntoIterator<Item = Param>) {
+        for p in ps {
+            self.push(p);
         }
     }
 
-    /// Least-squares `g(i) − 1 ≈ Σ_{k=1..order} c_k u^k`, u = i/I_ref, of the start model's Le(i).
-    fn le_i_start(&self, order: u32) -> Vec<f64> {
-        let g = &self.base.le_i;
-        let n_c = order as usize;
-        if g.is_constant() || n_c == 0 {
-            return vec![0.0; n_c];
-        }
-        let n = 41;
-        let mut ata = nalgebra::DMatrix::<f64>::zeros(n_c, n_c);
-        let mut atb = nalgebra::DVector::<f64>::zeros(n_c);
-        for j in 0..n {
-            let u = LE_I_RANGE * (2.0 * j as f64 / (n - 1) as f64 - 1.0);
-            let y = g.value(u * self.i_ref_a) - 1.0;
-            for a in 0..n_c {
-                atb[a] += u.powi(a as i32 + 1) * y;
-                for b in 0..n_c {
-                    ata[(a, b)] += u.powi((a + b) as i32 + 2);
-                }
-            }
-        }
-        ata.lu()
-            .solve(&atb)
-            .map(|v| v.as_slice().to_vec())
-            .unwrap_or_else(|| vec![0.0; n_c])
-    }
-
-    /// Start values of all parameters.
+    /// The start vector: zeros (the input model).
     pub fn start_vector(&self) -> Vec<f64> {
-        self.params.iter().map(|p| self.start_value(p)).collect()
+        vec![0.0; self.params.len()]
     }
 
     /// The speaker for parameter vector `v`.
     pub fn speaker(&self, v: &[f64]) -> Speaker {
-        self.build(v).0
-    }
-
-    /// The speaker for `v` and the polynomial coefficients (SI) of its fitted curves.
-    pub fn build(&self, v: &[f64]) -> (Speaker, super::preset_out::KnownPolys) {
-        let mut polys: super::preset_out::KnownPolys = Vec::new();
         let mut s = self.base.clone();
         let mut rest_scale = [1.0f64; 5];
-        let mut shapes: [Option<Vec<f64>>; 5] = Default::default();
-        let mut bf: Option<Vec<f64>> = None;
-        let mut le_i: Option<Vec<f64>> = None;
+        let mut shapes: [Vec<(u32, f64)>; 5] = Default::default();
+        let mut bf: Vec<f64> = Vec::new();
+        let mut le_i: Vec<f64> = Vec::new();
         let mut thermal = (1.0, 1.0);
-        let mut creep_k = [1.0f64; 3];
-        let mut creep_tau = [1.0f64; 3];
+        let n_creep = s.creep.as_ref().map_or(0, |c| c.elements.len());
+        let mut creep_k = vec![1.0f64; n_creep];
+        let mut creep_tau = vec![1.0f64; n_creep];
+        let grow = |v: &mut Vec<f64>, k: usize| {
+            if v.len() <= k {
+                v.resize(k + 1, 0.0);
+            }
+        };
         for (p, &x) in self.params.iter().zip(v) {
             match p {
                 Param::LogScale(sc) => {
-                    // Bounded: ×1/20…×20 of the start value (a trial step of the
+                    // Bounded: ×1/20…×20 of the input value (a trial step of the
                     // optimiser must not make, e.g., C_TV tiny: the engine would
-                    // then raise its internal rate without limit for stability).
-                    let k = x.clamp(-MAX_LOG_SCALE, MAX_LOG_SCALE).exp();
+                    // then raise its internal rate without limit for stability). A creep
+                    // branch may vanish: its stiffness goes down to e⁻¹² of its start (a
+                    // softer branch at a fixed time constant is never stiff).
+                    let lo = match sc {
+                        Scalar::CreepK(_) => -4.0 * MAX_LOG_SCALE,
+                        _ => -MAX_LOG_SCALE,
+                    };
+                    let k = x.clamp(lo, MAX_LOG_SCALE).exp();
                     match sc {
                         Scalar::Re => s.re_ohm *= k,
                         Scalar::Mms => s.mms_kg *= k,
                         Scalar::Rms => s.rms_kg_per_s *= k,
+                        Scalar::Sd => s.sd_m2 *= k,
                         Scalar::Rest(c) => rest_scale[*c as usize] = k,
                         Scalar::ThermalR => thermal.0 = k,
                         Scalar::ThermalC => thermal.1 = k,
-                        Scalar::CreepK(i) => creep_k[*i] = k,
-                        Scalar::CreepTau(i) => creep_tau[*i] = k,
+                        Scalar::CreepK(i) => {
+                            if let Some(c) = creep_k.get_mut(*i) {
+                                *c = k;
+                            }
+                        }
+                        Scalar::CreepTau(i) => {
+                            if let Some(c) = creep_tau.get_mut(*i) {
+                                *c = k;
+                            }
+                        }
                     }
                 }
-                Param::Shape(c, k) => {
-                    let order = shape_order(*c).max(*k) as usize;
-                    let sh = shapes[*c as usize].get_or_insert_with(|| {
-                        project_shape(c.get(&self.base), self.range_m, self.x_ref_m, order as u32)
-                    });
-                    if sh.len() < *k as usize {
-                        sh.resize(*k as usize, 0.0);
-                    }
-                    sh[*k as usize - 1] = x;
-                }
+                Param::Shape(c, k) => shapes[*c as usize].push((*k, x)),
                 Param::FluxMod(k) => {
-                    let b = bf.get_or_insert_with(|| vec![0.0; BF_ORDER as usize + 1]);
-                    if b.len() <= *k as usize {
-                        b.resize(*k as usize + 1, 0.0);
-                    }
-                    b[*k as usize] = x;
+                    grow(&mut bf, *k as usize);
+                    bf[*k as usize] = x;
                 }
                 Param::LeCurrent(k) => {
-                    let c = le_i.get_or_insert_with(|| self.le_i_start(LE_I_ORDER.max(*k)));
-                    if c.len() < *k as usize {
-                        c.resize(*k as usize, 0.0);
-                    }
-                    c[*k as usize - 1] = x;
+                    grow(&mut le_i, *k as usize);
+                    le_i[*k as usize] = x;
                 }
             }
         }
-        if let Some(c) = le_i {
-            let i_ref = self.i_ref_a;
-            let mut coeffs = vec![1.0];
-            coeffs.extend(
-                c.iter()
-                    .enumerate()
-                    .map(|(k, ck)| ck / i_ref.powi(k as i32 + 1)),
-            );
-            let r = LE_I_RANGE * i_ref;
-            s.le_i = Curve::polynomial(coeffs, (-r, r)).positive();
-        }
+        let x_ref = self.x_ref_m;
         for c in CurveId::ALL {
             let idx = c as usize;
+            if rest_scale[idx] == 1.0 && shapes[idx].is_empty() {
+                continue;
+            }
             let base = c.get(&self.base);
-            let new = match &shapes[idx] {
-                Some(a) => {
-                    let p0 = base.rest() * rest_scale[idx];
-                    let mut coeffs = vec![p0];
-                    coeffs.extend(
-                        a.iter()
-                            .enumerate()
-                            .map(|(k, ak)| p0 * ak / self.x_ref_m.powi(k as i32 + 1)),
-                    );
-                    polys.push((c.key(), coeffs.clone(), self.range_m));
-                    Curve::polynomial(coeffs, self.range_m).positive()
-                }
-                None if rest_scale[idx] != 1.0 => base.scaled(rest_scale[idx]),
-                None => continue,
-            };
-            *c.get_mut(&mut s) = new;
-        }
-        if let Some(b) = bf {
-            let scale = self.base.bl.rest() / self.i_ref_a;
-            let coeffs: Vec<f64> = b
+            let p0 = base.rest();
+            let add: Vec<f64> = chebyshev_correction(&shapes[idx])
                 .iter()
                 .enumerate()
-                .map(|(k, bk)| scale * bk / self.x_ref_m.powi(k as i32))
+                .map(|(j, m)| p0 * m / x_ref.powi(j as i32))
                 .collect();
-            polys.push(("bf", coeffs.clone(), self.range_m));
-            s.bf = Curve::polynomial(coeffs, self.range_m);
+            *c.get_mut(&mut s) = add_polynomial(base, &add, self.range_m).scaled(rest_scale[idx]);
+        }
+        if !bf.is_empty() {
+            let scale = self.base.bl.rest() / self.i_ref_a;
+            let add: Vec<f64> = bf
+                .iter()
+                .enumerate()
+                .map(|(k, b)| scale * b / x_ref.powi(k as i32))
+                .collect();
+            s.bf = add_polynomial(&self.base.bf, &add, self.range_m);
+        }
+        if !le_i.is_empty() {
+            let i_ref = self.i_ref_a;
+            let add: Vec<f64> = le_i
+                .iter()
+                .enumerate()
+                .map(|(k, c)| c / i_ref.powi(k as i32))
+                .collect();
+            let r = LE_I_RANGE * i_ref;
+            s.le_i = add_polynomial(&self.base.le_i, &add, (-r, r)).positive();
         }
         s.thermal.r_tv_k_per_w *= thermal.0;
         s.thermal.c_tv_j_per_k *= thermal.1;
         if let Some(c) = &mut s.creep {
-            for (i, e) in c.elements.iter_mut().enumerate().take(3) {
+            for (i, e) in c.elements.iter_mut().enumerate() {
                 let tau = e.r_kg_per_s / e.k_n_per_m * creep_tau[i];
                 e.k_n_per_m *= creep_k[i];
                 e.r_kg_per_s = e.k_n_per_m * tau;
             }
         }
-        (s, polys)
+        s
     }
 
     /// Minimum over the covered range of each fitted positive curve relative
-    /// to its rest value (Bl, Kms, Le, L2, R2); used to keep fits physical.
+    /// to its rest value (Bl, Kms, Le); used to keep fits physical.
     pub fn min_relative(&self, s: &Speaker) -> f64 {
         let mut m = f64::INFINITY;
         for c in [CurveId::Bl, CurveId::Kms, CurveId::Le] {
@@ -444,52 +507,121 @@ pub fn present_effects(s: &Speaker, st: &Strengths) -> Vec<Effect> {
         .collect()
 }
 
-/// Prepare `map` for adding `effect`: switch it on, give it start values
-/// (copper α for heating, one creep element with 10 % compliance and a
-/// 0.3 s time constant) and return its parameters.
+/// The parameters of an effect the model has, in its own family.
+pub fn own_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
+    if let Some(c) = CurveId::of_effect(effect) {
+        return shape_orders(c, c.get(&map.base), Extent::Own)
+            .into_iter()
+            .map(|k| Param::Shape(c, k))
+            .collect();
+    }
+    match effect {
+        Effect::FluxModulation => (0..=BF_ORDER).map(Param::FluxMod).collect(),
+        Effect::LeCurrent => (1..=LE_I_ORDER).map(Param::LeCurrent).collect(),
+        Effect::Heating => vec![
+            Param::LogScale(Scalar::ThermalR),
+            Param::LogScale(Scalar::ThermalC),
+        ],
+        Effect::Creep => creep_params(&map.base),
+        _ => Vec::new(),
+    }
+}
+
+/// Creep parameters: each branch's stiffness; the time constants too for a single series
+/// element (a few parallel branches at fixed, spread time constants are better determined).
+fn creep_params(s: &Speaker) -> Vec<Param> {
+    let Some(c) = &s.creep else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for i in 0..c.elements.len() {
+        out.push(Param::LogScale(Scalar::CreepK(i)));
+        if c.form == CreepForm::SeriesKelvinVoigt && c.elements.len() == 1 {
+            out.push(Param::LogScale(Scalar::CreepTau(i)));
+        }
+    }
+    out
+}
+
+/// The parameters of every effect `map`'s model has, in their own families.
+pub fn present_params(map: &ParamMap) -> Vec<Param> {
+    present_effects(&map.base, &map.strengths)
+        .into_iter()
+        .flat_map(|e| own_params(map, e))
+        .collect()
+}
+
+/// A richer family for a curve effect the model has (more orders, both parities).
+pub fn richer_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
+    match CurveId::of_effect(effect) {
+        Some(c) => shape_orders(c, c.get(&map.base), Extent::Richer)
+            .into_iter()
+            .map(|k| Param::Shape(c, k))
+            .collect(),
+        None => Vec::new(),
+    }
+}
+
+/// Compliance ratio (Kms/K) and time constant (s) of the series Kelvin–Voigt creep element
+/// [`series_creep_params`] adds.
+pub const ADDED_SERIES_CREEP: (f64, f64) = (0.1, 0.1);
+
+/// Prepare `map` for adding creep in its series Kelvin–Voigt form: one element, its
+/// stiffness and time constant fitted (the other form of [`effect_params`]'s creep).
+pub fn series_creep_params(map: &mut ParamMap) -> Vec<Param> {
+    map.strengths.set(Effect::Creep, 1.0);
+    let k = map.base.kms.rest() / ADDED_SERIES_CREEP.0;
+    map.base.creep = Some(Creep {
+        form: CreepForm::SeriesKelvinVoigt,
+        elements: vec![CreepElement {
+            k_n_per_m: k,
+            r_kg_per_s: k * ADDED_SERIES_CREEP.1,
+        }],
+    });
+    creep_params(&map.base)
+}
+
+/// Prepare `map` for adding `effect`: switch it on, give it start values that leave the
+/// model where it was as far as possible (copper α for heating; three parallel creep
+/// branches at [`ADDED_CREEP_TAUS_S`], each [`ADDED_CREEP_K_RATIO`] × Kms(0)) and return its
+/// parameters.
 pub fn effect_params(map: &mut ParamMap, effect: Effect) -> Vec<Param> {
     map.strengths.set(effect, 1.0);
+    if let Some(c) = CurveId::of_effect(effect) {
+        let extent = if c.get(&map.base).is_constant() {
+            Extent::Richer
+        } else {
+            Extent::Own
+        };
+        return shape_orders(c, c.get(&map.base), extent)
+            .into_iter()
+            .map(|k| Param::Shape(c, k))
+            .collect();
+    }
     match effect {
-        Effect::Bl => shape_params(CurveId::Bl),
-        Effect::Kms => shape_params(CurveId::Kms),
-        Effect::Le => shape_params(CurveId::Le),
-        Effect::L2 => shape_params(CurveId::L2),
-        Effect::R2 => shape_params(CurveId::R2),
-        Effect::FluxModulation => (0..=BF_ORDER).map(Param::FluxMod).collect(),
-        Effect::Heating => {
-            if map.base.thermal.alpha_per_k <= 0.0 {
-                map.base.thermal.alpha_per_k = ALPHA_COPPER_PER_K;
-            }
-            vec![
-                Param::LogScale(Scalar::ThermalR),
-                Param::LogScale(Scalar::ThermalC),
-            ]
+        Effect::Heating if map.base.thermal.alpha_per_k <= 0.0 => {
+            map.base.thermal.alpha_per_k = ALPHA_COPPER_PER_K;
         }
         Effect::Creep => {
             let k0 = map.base.kms.rest();
             let creep = map.base.creep.get_or_insert(Creep {
-                form: crate::model::CreepForm::SeriesKelvinVoigt,
+                form: CreepForm::ParallelMaxwell,
                 elements: Vec::new(),
             });
             if creep.elements.is_empty() {
-                let k = k0 / 0.1;
-                creep.elements.push(CreepElement {
-                    k_n_per_m: k,
-                    r_kg_per_s: k * 0.3,
-                });
+                creep.form = CreepForm::ParallelMaxwell;
+                for tau in ADDED_CREEP_TAUS_S {
+                    let k = ADDED_CREEP_K_RATIO * k0;
+                    creep.elements.push(CreepElement {
+                        k_n_per_m: k,
+                        r_kg_per_s: k * tau,
+                    });
+                }
             }
-            vec![
-                Param::LogScale(Scalar::CreepK(0)),
-                Param::LogScale(Scalar::CreepTau(0)),
-            ]
         }
-        Effect::LeCurrent => (1..=LE_I_ORDER).map(Param::LeCurrent).collect(),
-        Effect::Reluctance | Effect::Doppler | Effect::BoxCompression => Vec::new(),
+        _ => {}
     }
-}
-
-fn shape_params(c: CurveId) -> Vec<Param> {
-    (1..=shape_order(c)).map(|k| Param::Shape(c, k)).collect()
+    own_params(map, effect)
 }
 
 #[cfg(test)]
@@ -497,27 +629,65 @@ mod tests {
     use super::*;
 
     #[test]
-    fn le_i_round_trips_through_its_parameters() {
+    fn chebyshev_correction_vanishes_at_rest_and_matches_t_k() {
+        // T_4(u) − T_4(0) = 8u⁴ − 8u²; T_3(u) − T_3(0) = 4u³ − 3u.
+        let m = chebyshev_correction(&[(4, 1.0), (3, 0.5)]);
+        let want = [0.0, -1.5, -8.0, 2.0, 8.0];
+        for (a, b) in m.iter().zip(want) {
+            assert!((a - b).abs() < 1e-12, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn zero_parameters_are_the_input_model_exactly() {
+        let mut base = crate::diagnose::synthetic::test_driver();
+        base.bl = Curve::polynomial(
+            vec![5.0, 0.0, -3e4, 0.0, -1.2e9, 0.0, 1.3e13],
+            (-0.01, 0.01),
+        )
+        .positive();
+        let mut map = ParamMap::new(base.clone(), Strengths::all(), (-4e-3, 4e-3), 2.0);
+        let ps = own_params(&map, Effect::Bl);
+        // An even 6th-order polynomial keeps its family: d2, d4, d6.
+        assert_eq!(
+            ps,
+            vec![
+                Param::Shape(CurveId::Bl, 2),
+                Param::Shape(CurveId::Bl, 4),
+                Param::Shape(CurveId::Bl, 6)
+            ]
+        );
+        map.extend(ps);
+        map.extend(effect_params(&mut map.clone(), Effect::LeCurrent));
+        let s = map.speaker(&map.start_vector());
+        for x in [-4e-3, -1e-3, 0.0, 2.5e-3, 4e-3] {
+            assert_eq!(s.bl.value(x), base.bl.value(x), "{x}");
+        }
+        // A correction changes the shape, never the rest value, and keeps the parity.
+        let mut v = map.start_vector();
+        v[1] = 0.1;
+        let s = map.speaker(&v);
+        assert!((s.bl.rest() - 5.0).abs() < 1e-12);
+        assert!((s.bl.value(3e-3) - s.bl.value(-3e-3)).abs() < 1e-12);
+        // d4 = 0.1 at u = 0.5: P0·0.1·(T4(0.5) − T4(0)) = 5·0.1·(−0.5 − 1) = −0.75 N/A.
+        assert!((s.bl.value(2e-3) - base.bl.value(2e-3) + 0.75).abs() < 1e-9);
+    }
+
+    #[test]
+    fn le_i_correction_adds_to_the_input() {
         let mut base = crate::diagnose::synthetic::test_driver();
         base.le_i = Curve::polynomial(vec![1.0, -0.05, -0.02], (-3.0, 3.0)).positive();
         let mut map = ParamMap::new(base.clone(), Strengths::all(), (-4e-3, 4e-3), 2.0);
-        for p in effect_params(&mut map, Effect::LeCurrent) {
-            map.push(p);
-        }
-        // u = i/2 A: c1 = −0.05·2, c2 = −0.02·4.
-        let v = map.start_vector();
-        assert!(
-            (v[0] + 0.1).abs() < 1e-9 && (v[1] + 0.08).abs() < 1e-9,
-            "{v:?}"
-        );
-        let s = map.speaker(&v);
-        assert_eq!(s.le_i.rest(), 1.0);
+        let ps = effect_params(&mut map, Effect::LeCurrent);
+        map.extend(ps);
+        let s = map.speaker(&[0.0, 0.0]);
         for i in [-2.0, -0.7, 0.4, 2.1] {
-            assert!((s.le_i.value(i) - base.le_i.value(i)).abs() < 1e-9, "{i}");
+            assert!((s.le_i.value(i) - base.le_i.value(i)).abs() < 1e-12, "{i}");
         }
-        // A changed coefficient changes g where it should: c2 → 0 leaves the odd part.
-        let s = map.speaker(&[v[0], 0.0]);
-        assert!((s.le_i.value(2.0) - (1.0 - 0.1)).abs() < 1e-9);
+        // u = i/2 A: c1 = 0.1 adds 0.05·i.
+        let s = map.speaker(&[0.1, 0.0]);
+        assert_eq!(s.le_i.rest(), 1.0);
+        assert!((s.le_i.value(2.0) - (base.le_i.value(2.0) + 0.1)).abs() < 1e-12);
         assert!(s.validate().is_ok());
     }
 }

@@ -3,51 +3,107 @@
 //! A curve is written as a polynomial when its coefficients are known (the
 //! fitted curves) and otherwise as a table sampled over its range.
 
-use crate::model::{Curve, Enclosure, Speaker};
+use crate::model::{Curve, Effect, Enclosure, Speaker, Strengths};
 use std::fmt::Write;
-
-/// Polynomial coefficients (SI, ascending powers of x in m) of curves, by key
-/// (`bl`, `kms`, `le`, `l2`, `r2`, `bf`), with their range.
-pub type KnownPolys = Vec<(&'static str, Vec<f64>, (f64, f64))>;
 
 fn list(v: &[f64]) -> String {
     let items: Vec<String> = v.iter().map(|x| format!("{x:e}")).collect();
     format!("[{}]", items.join(", "))
 }
 
-fn curve_section(out: &mut String, key: &str, unit: &str, c: &Curve, polys: &KnownPolys) {
-    if let Some((_, coeffs, range)) = polys.iter().find(|(k, _, _)| *k == key) {
-        let _ = writeln!(
-            out,
-            "\n[{key}]\nunit = \"{unit}\"\nx_unit = \"m\"\npoly = {}\nrange = [{:e}, {:e}]",
-            list(coeffs),
-            range.0,
-            range.1
-        );
-        return;
-    }
+/// A curve exactly as the model holds it: a polynomial's coefficients and range, a table's
+/// knots (nothing for a constant: the rest value is in `[driver]`).
+fn curve_section(out: &mut String, key: &str, unit: &str, c: &Curve) {
     if c.is_constant() {
         return;
     }
-    let (lo, hi) = c.range_m();
-    let n = 61;
-    let xs: Vec<f64> = (0..n)
-        .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
-        .collect();
-    let ys: Vec<f64> = xs.iter().map(|x| c.value(*x)).collect();
-    let _ = writeln!(
-        out,
-        "\n[{key}]\nunit = \"{unit}\"\nx_unit = \"m\"\nx = {}\nvalues = {}",
-        list(&xs),
-        list(&ys)
-    );
+    if let Some(coeffs) = c.polynomial_coeffs() {
+        let (lo, hi) = c.range_m();
+        let _ = writeln!(
+            out,
+            "\n[{key}]\nunit = \"{unit}\"\nx_unit = \"m\"\npoly = {}\nrange = [{lo:e}, {hi:e}]",
+            list(coeffs)
+        );
+    } else if let Some((xs, ys)) = c.table_points() {
+        let _ = writeln!(
+            out,
+            "\n[{key}]\nunit = \"{unit}\"\nx_unit = \"m\"\nx = {}\nvalues = {}",
+            list(xs),
+            list(ys)
+        );
+    }
 }
 
-/// The preset text of `s`; `note` goes into the preset's `note` field.
-pub fn preset_toml(s: &Speaker, polys: &KnownPolys, note: &str) -> String {
+/// The first non-finite number of the written text's fields, by name.
+fn first_non_finite(s: &Speaker) -> Option<&'static str> {
+    let curve_ok = |c: &Curve| {
+        c.polynomial_coeffs()
+            .is_none_or(|p| p.iter().all(|v| v.is_finite()))
+            && c.table_points()
+                .is_none_or(|(x, y)| x.iter().chain(y).all(|v| v.is_finite()))
+    };
+    let t = &s.thermal;
+    let scalars = [
+        ("driver.re_ohm", s.re_ohm),
+        ("driver.mms_kg", s.mms_kg),
+        ("driver.rms_kg_per_s", s.rms_kg_per_s),
+        ("driver.sd_m2", s.sd_m2),
+        ("driver.xmax_mm", s.xmax_m.unwrap_or(0.0)),
+        ("driver.ambient_c", s.ambient_c),
+        ("thermal.r_tv_k_per_w", t.r_tv_k_per_w),
+        ("thermal.c_tv_j_per_k", t.c_tv_j_per_k),
+        ("thermal.alpha_per_k", t.alpha_per_k),
+        ("radiation.mic_distance_m", s.mic_distance_m),
+    ];
+    if let Some((k, _)) = scalars.iter().find(|(_, v)| !v.is_finite()) {
+        return Some(k);
+    }
+    for (k, c) in [
+        ("bl", &s.bl),
+        ("kms", &s.kms),
+        ("le", &s.le),
+        ("l2", &s.l2),
+        ("r2", &s.r2),
+        ("bf", &s.bf),
+        ("le_current", &s.le_i),
+    ] {
+        if !curve_ok(c) {
+            return Some(k);
+        }
+    }
+    if let Some(c) = &s.creep {
+        if c.elements
+            .iter()
+            .any(|e| !e.k_n_per_m.is_finite() || !e.r_kg_per_s.is_finite())
+        {
+            return Some("creep.elements");
+        }
+    }
+    None
+}
+
+/// The preset text of `s` with the effects `st` switches off listed in `effects_off`;
+/// `note` goes into the preset's `note` field. Lossless: every curve is written in its own
+/// family (polynomial coefficients and range, or table knots), so the preset loads back as
+/// the same model. A non-finite number is refused, naming its field.
+pub fn preset_toml(s: &Speaker, st: &Strengths, note: &str) -> Result<String, String> {
+    if let Some(field) = first_non_finite(s) {
+        return Err(format!(
+            "the fitted model has a non-finite `{field}`: no preset written"
+        ));
+    }
     let mut out = String::new();
     let _ = writeln!(out, "# Written by voicecoil fit. SI units.");
-    let _ = writeln!(out, "name = {:?}\nnote = {:?}\n", s.name, note);
+    let _ = writeln!(out, "name = {:?}\nnote = {:?}", s.name, note);
+    let off: Vec<String> = Effect::ALL
+        .into_iter()
+        .filter(|e| st.get(*e) == 0.0)
+        .map(|e| format!("{:?}", e.key()))
+        .collect();
+    if !off.is_empty() {
+        let _ = writeln!(out, "effects_off = [{}]", off.join(", "));
+    }
+    let _ = writeln!(out);
     let _ = writeln!(out, "[driver]");
     let _ = writeln!(out, "re_ohm = {:e}", s.re_ohm);
     let _ = writeln!(out, "mms_kg = {:e}", s.mms_kg);
@@ -64,39 +120,23 @@ pub fn preset_toml(s: &Speaker, polys: &KnownPolys, note: &str) -> String {
         let _ = writeln!(out, "xmax_mm = {:e}", x * 1e3);
     }
     let _ = writeln!(out, "ambient_c = {:e}", s.ambient_c);
-    curve_section(&mut out, "bl", "N/A", &s.bl, polys);
-    curve_section(&mut out, "kms", "N/m", &s.kms, polys);
-    curve_section(&mut out, "le", "H", &s.le, polys);
+    curve_section(&mut out, "bl", "N/A", &s.bl);
+    curve_section(&mut out, "kms", "N/m", &s.kms);
+    curve_section(&mut out, "le", "H", &s.le);
     if s.has_l2r2() {
-        curve_section(&mut out, "l2", "H", &s.l2, polys);
-        curve_section(&mut out, "r2", "Ohm", &s.r2, polys);
+        curve_section(&mut out, "l2", "H", &s.l2);
+        curve_section(&mut out, "r2", "Ohm", &s.r2);
     }
-    let (bf_lo, bf_hi) = s.bf.min_max_in_range();
-    if bf_lo != 0.0 || bf_hi != 0.0 {
-        if s.bf.is_constant() {
-            let _ = writeln!(
-                out,
-                "\n[bf]\nunit = \"N/A^2\"\nx_unit = \"m\"\npoly = [{:e}]\nrange = [-0.05, 0.05]",
-                s.bf.rest()
-            );
-        } else {
-            curve_section(&mut out, "bf", "N/A^2", &s.bf, polys);
-        }
-    }
-    if !s.le_i.is_constant() {
-        let (lo, hi) = s.le_i.range_m();
-        let n = 61;
-        let is: Vec<f64> = (0..n)
-            .map(|k| lo + (hi - lo) * k as f64 / (n - 1) as f64)
-            .collect();
-        let gs: Vec<f64> = is.iter().map(|i| s.le_i.value(*i)).collect();
+    if s.bf.is_constant() && s.bf.rest() != 0.0 {
         let _ = writeln!(
             out,
-            "\n[le_current]\ni_a = {}\nvalues = {}",
-            list(&is),
-            list(&gs)
+            "\n[bf]\nunit = \"N/A^2\"\nx_unit = \"m\"\npoly = [{:e}]\nrange = [-0.05, 0.05]",
+            s.bf.rest()
         );
+    } else {
+        curve_section(&mut out, "bf", "N/A^2", &s.bf);
     }
+    le_current_section(&mut out, &s.le_i);
     let t = &s.thermal;
     let _ = writeln!(
         out,
@@ -167,5 +207,32 @@ pub fn preset_toml(s: &Speaker, polys: &KnownPolys, note: &str) -> String {
             s.coil_shift_m * 1e3
         );
     }
-    out
+    Ok(out)
+}
+
+/// `[le_current]`: g(i) = L(i)/L(0) as a table (the preset's only form of it): a table's
+/// own knots, a polynomial sampled at 121 currents over its range (0 A among them).
+fn le_current_section(out: &mut String, g: &Curve) {
+    if g.is_constant() {
+        return;
+    }
+    let (is, gs): (Vec<f64>, Vec<f64>) = match g.table_points() {
+        Some((x, y)) => (x.to_vec(), y.to_vec()),
+        None => {
+            let (lo, hi) = g.range_m();
+            let r = lo.abs().min(hi.abs());
+            let n = 121;
+            let is: Vec<f64> = (0..n)
+                .map(|k| r * (2.0 * k as f64 / (n - 1) as f64 - 1.0))
+                .collect();
+            let gs = is.iter().map(|i| g.value(*i)).collect();
+            (is, gs)
+        }
+    };
+    let _ = writeln!(
+        out,
+        "\n[le_current]\ni_a = {}\nvalues = {}",
+        list(&is),
+        list(&gs)
+    );
 }

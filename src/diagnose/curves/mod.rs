@@ -30,8 +30,7 @@ use crate::compare::distortion::SteadyPlan;
 use crate::compare::distortion_csv::{DistortionCurves, DistortionPoint};
 use crate::engine::EngineError;
 use crate::fit::lm::{self, LmOptions};
-use crate::fit::params::{self, CurveId, Param, ParamMap};
-use crate::fit::preset_out::KnownPolys;
+use crate::fit::params::{self, Param, ParamMap};
 use crate::model::{Effect, Enclosure, Speaker, Strengths};
 use data::{CurveSet, FrequencyGrid, TestKind};
 use rayon::prelude::*;
@@ -101,8 +100,6 @@ pub struct Fitted {
     pub speaker: Speaker,
     /// Its strengths.
     pub strengths: Strengths,
-    /// Polynomial coefficients of its fitted curves (for the preset).
-    pub polys: KnownPolys,
 }
 
 /// One candidate's held-out result.
@@ -314,11 +311,8 @@ fn candidate_params(map: &mut ParamMap, effect: Effect, change: Change) -> Vec<P
     match change {
         Change::Add => params::effect_params(map, effect),
         Change::Richer => match effect {
-            Effect::Bl => (1..=6).map(|k| Param::Shape(CurveId::Bl, k)).collect(),
-            Effect::Kms => (1..=6).map(|k| Param::Shape(CurveId::Kms, k)).collect(),
-            Effect::Le => (1..=4).map(|k| Param::Shape(CurveId::Le, k)).collect(),
             Effect::LeCurrent => (1..=4).map(Param::LeCurrent).collect(),
-            _ => Vec::new(),
+            _ => params::richer_params(map, effect),
         },
     }
 }
@@ -539,7 +533,7 @@ pub fn diagnose_curves(
             let Some((v, evaluations)) = problem.fit(&map, &start, &train) else {
                 return failed("the fit could not simulate its start".into());
             };
-            let (spk, polys) = map.build(&v);
+            let spk = map.speaker(&v);
             if map.min_relative(&spk) < 0.05 {
                 return failed("the fitted curves leave the physical range".into());
             }
@@ -572,7 +566,6 @@ pub fn diagnose_curves(
                 fitted: Some(Fitted {
                     speaker: spk,
                     strengths: map.strengths,
-                    polys,
                 }),
             })
         })
@@ -934,7 +927,6 @@ pub fn fit_curves(
     let unchanged = Fitted {
         speaker: model.clone(),
         strengths,
-        polys: Vec::new(),
     };
     if chosen.is_empty() {
         return Ok(CurveFit {
@@ -961,7 +953,7 @@ pub fn fit_curves(
                 let name = p.name();
                 list.iter()
                     .find_map(|c| c.params.iter().find(|(n, _)| *n == name).map(|(_, v)| *v))
-                    .unwrap_or_else(|| map.start_value(p))
+                    .unwrap_or(0.0)
             })
             .collect();
         (map, start)
@@ -993,7 +985,7 @@ pub fn fit_curves(
     }
     let (map, start) = build(&use_list);
     let (v, _) = problem.fit(&map, &start, &every).unwrap_or((start, 0));
-    let (speaker, polys) = map.build(&v);
+    let speaker = map.speaker(&v);
     let after = all_stats(
         &problem
             .errors(&speaker, map.strengths, &every)
@@ -1007,7 +999,6 @@ pub fn fit_curves(
         fitted: Fitted {
             speaker,
             strengths: map.strengths,
-            polys,
         },
         changed: use_list.iter().map(|c| c.label.clone()).collect(),
         before,
