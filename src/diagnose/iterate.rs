@@ -91,6 +91,9 @@ pub fn iterate(
                 "refitted".to_string()
             };
             story.push(label, errors_on(b, *bst, rec, &all, &opts.fit)?);
+            // The diagnosis's fitted base is the model from here on (the final one when
+            // the verdict is "already right" or "outside the catalogue").
+            (spk, st) = (b.clone(), *bst);
         }
         let next = match d.verdict.kind {
             VerdictKind::MissingEffect => d
