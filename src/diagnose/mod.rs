@@ -289,10 +289,7 @@ pub fn diagnose(
     // candidate gets. Without it an unconverged base makes every candidate look like the
     // missing effect (each just fits on), and the control would claim one.
     {
-        let mut map = ParamMap::new(base_spk.clone(), st, range, i_peak);
-        let mut ps = fit::linear_params(&base_spk, rec);
-        ps.extend(params::present_params(&map));
-        map.extend(ps);
+        let map = fit::refit_map(&base_spk, st, rec, range, i_peak);
         let o = fit::fit_stage(
             "base, fitted on",
             &map,
@@ -502,10 +499,7 @@ pub fn diagnose(
             let Some((spk, cst)) = c.fitted.clone() else {
                 return c.clone();
             };
-            let mut map = ParamMap::new(spk, cst, range, i_peak);
-            let mut ps = fit::linear_params(&map.base, rec);
-            ps.extend(params::present_params(&map));
-            map.extend(ps);
+            let map = fit::refit_map(&spk, cst, rec, range, i_peak);
             let Ok(o) = fit::fit_stage(
                 &c.effect_key,
                 &map,

@@ -611,6 +611,22 @@ pub fn level_ends(rec: &Recording) -> Vec<usize> {
     ends
 }
 
+/// A map over every parameter `spk` has (the linear ones and each present effect's, in
+/// its own family), zero at `spk`: a refit of a fitted model.
+pub fn refit_map(
+    spk: &Speaker,
+    st: Strengths,
+    rec: &Recording,
+    range: (f64, f64),
+    i_peak: f64,
+) -> ParamMap {
+    let mut map = ParamMap::new(spk.clone(), st, range, i_peak);
+    let mut ps = linear_params(spk, rec);
+    ps.extend(params::present_params(&map));
+    map.extend(ps);
+    map
+}
+
 /// The parameters of `plan` on top of the linear ones, for a map whose base is `model`.
 /// Effects to add are switched on and given start values (see [`params::effect_params`]).
 fn plan_params(map: &mut ParamMap, plan: &FitPlan, rec: &Recording) -> Vec<Param> {
@@ -740,12 +756,8 @@ pub fn fit_staged(
             }
             if !first {
                 // Rebase: the previous stage's model is this one's zero.
-                let (mut m, mut ps) = (ParamMap::new(spk.clone(), st, range, i_peak), Vec::new());
-                ps.extend(linear_params(&spk, rec));
-                ps.extend(params::present_params(&m));
                 // A richer family once chosen stays: the curve now holds it.
-                m.extend(ps);
-                map = m;
+                map = refit_map(&spk, st, rec, range, i_peak);
             }
             first = false;
             let name = if last {
