@@ -266,6 +266,25 @@ pub fn diagnose(
     let test = Mask::alternating(n, block, 1, 0);
     let cfg = fit::engine_config(rec.sample_rate_hz, opts.fit.oversampling);
     let quiet = |_: &str, _: &lm::Progress| {};
+    // A fit of `map` on the training blocks, reported on the held-out ones: the null
+    // candidate, each candidate and each finalist.
+    let fit_on_train =
+        |name: &str, map: &ParamMap, delays: &[f64], before: &[ChannelError], jacobians: usize| {
+            fit::fit_stage(
+                name,
+                map,
+                rec,
+                &train,
+                &test,
+                &opts.fit,
+                &fit::StageStart {
+                    delays: fit::Delays::Start(delays),
+                    before: Some(before),
+                },
+                jacobians,
+                &quiet,
+            )
+        };
 
     // 1. Base: every parameter the model has, refitted on the training part.
     let base = fit::fit_staged(
@@ -290,19 +309,13 @@ pub fn diagnose(
     // missing effect (each just fits on), and the control would claim one.
     {
         let map = fit::refit_map(&base_spk, st, rec, range, i_peak);
-        let o = fit::fit_stage(
+        let zeros = vec![0.0; rec.channels.len()];
+        let o = fit_on_train(
             "base, fitted on",
             &map,
-            rec,
-            &train,
-            &test,
-            &opts.fit,
-            &fit::StageStart {
-                delays: fit::Delays::Start(&vec![0.0; rec.channels.len()]),
-                before: Some(&base_heldout),
-            },
+            &zeros,
+            &base_heldout,
             opts.candidate_jacobians,
-            &quiet,
         )?;
         let mean =
             |e: &[ChannelError]| combine_db(&e.iter().map(|c| c.error_db).collect::<Vec<_>>());
@@ -428,22 +441,15 @@ pub fn diagnose(
                 progress(&format!("  {label}: failed fit ({why})"));
                 (label.clone(), why)
             };
-            let o = fit::fit_stage(
+            // Nuisance delays start at zero, the sensors' truth when the bundle states no
+            // latency: the base's may sit at their bound standing in for the very effect
+            // this candidate adds (a creep's phase near resonance).
+            let o = fit_on_train(
                 effect.key(),
                 &map,
-                rec,
-                &train,
-                &test,
-                &opts.fit,
-                // Nuisance delays start at zero, the sensors' truth when the bundle states
-                // no latency: the base's may sit at their bound standing in for the very
-                // effect this candidate adds (a creep's phase near resonance).
-                &fit::StageStart {
-                    delays: fit::Delays::Start(&zero_delays),
-                    before: Some(&base_heldout),
-                },
+                &zero_delays,
+                &base_heldout,
                 opts.candidate_jacobians,
-                &quiet,
             )
             .map_err(|e| fail(e.to_string()))?;
             let heldout = o.report.after;
@@ -500,19 +506,12 @@ pub fn diagnose(
                 return c.clone();
             };
             let map = fit::refit_map(&spk, cst, rec, range, i_peak);
-            let Ok(o) = fit::fit_stage(
+            let Ok(o) = fit_on_train(
                 &c.effect_key,
                 &map,
-                rec,
-                &train,
-                &test,
-                &opts.fit,
-                &fit::StageStart {
-                    delays: fit::Delays::Start(&c.delays_samples),
-                    before: Some(&c.heldout),
-                },
+                &c.delays_samples,
+                &c.heldout,
                 opts.finalist_jacobians,
-                &quiet,
             ) else {
                 return c.clone();
             };
