@@ -3,16 +3,16 @@
 //! prior a user would have (every parameter a few percent off):
 //! 1. the full fit of the control P5 (current + displacement; Re, Mms, Rms, Bl, Kms, Le, L2,
 //!    R2, the 8th-order Bl(x), Kms(x), Le(x) corrections, gains, delays);
-//! 2. the diagnosis over the whole catalogue of P4 (4 channels: voltage, current,
-//!    displacement, pressure);
-//! 3. the whole loop (`diagnose --iterate`) on P1 (Le(x) hidden).
+//! 2. the whole loop (`diagnose --iterate`) on P4 (Doppler hidden; 4 channels: voltage,
+//!    current, displacement, pressure: the slowest of the six), and its first diagnosis
+//!    over the whole catalogue.
 //!
 //! Run: `cargo bench --bench fit`. Nothing is asserted; wall and CPU time are printed, with
 //! the errors reached (the CPU time is the fairer figure on a shared machine).
 
 use std::path::PathBuf;
 use std::time::Instant;
-use voicecoil::diagnose::{self, iterate, DiagnoseOptions};
+use voicecoil::diagnose::{iterate, DiagnoseOptions};
 use voicecoil::fit::recording::{Mask, Recording};
 use voicecoil::fit::{self, FitOptions, FitPlan};
 use voicecoil::measurement::Bundle;
@@ -41,11 +41,13 @@ fn main() {
         .map(|n| n.get())
         .unwrap_or(1);
     let clock = || (Instant::now(), voicecoil::machine::cpu_time_s());
-    let since = |(t, c): (Instant, f64)| {
+    // Issue 11's targets (s of wall time on 2 cores): the verdict is printed, not asserted.
+    let since_target = |(t, c): (Instant, f64), target_s: f64| {
+        let wall = t.elapsed().as_secs_f64();
         format!(
-            "{:.1} s wall, {:.1} s CPU on {cores} cores",
-            t.elapsed().as_secs_f64(),
-            voicecoil::machine::cpu_time_s() - c
+            "{wall:.1} s wall, {:.1} s CPU on {cores} cores (target ≤ {target_s:.0} s: {})",
+            voicecoil::machine::cpu_time_s() - c,
+            if wall <= target_s { "met" } else { "NOT met" }
         )
     };
 
@@ -65,28 +67,30 @@ fn main() {
     println!(
         "fit P5 ({:.1} s, {n_params} parameters + gains and delays): {}; error {} → {}",
         rec.len() as f64 / rec.sample_rate_hz,
-        since(t),
+        since_target(t, 30.0),
         db_list(&out.stages[0].before),
         db_list(&out.stages.last().unwrap().after),
     );
 
+    // The slowest case: four channels (the pressure as well), Doppler hidden. Its first
+    // diagnosis (the whole catalogue) is timed inside the loop.
     let (m, st, rec) = case("P4");
     let t = clock();
-    let d = diagnose::diagnose(&m, st, &rec, &DiagnoseOptions::default(), &|_| {}).unwrap();
-    println!(
-        "diagnose P4 ({} channels, {} candidates): {}; verdict: {}",
-        rec.channels.len() + 1,
-        d.candidates.len() + d.failed.len(),
-        since(t),
-        d.verdict.text
-    );
-
-    let (m, st, rec) = case("P1");
-    let t = clock();
     let it = iterate::iterate(&m, st, &rec, &DiagnoseOptions::default(), 3, &|_| {}).unwrap();
+    let loop_time = since_target(t, 240.0);
+    if let Some(d) = it.diagnoses.first() {
+        println!(
+            "diagnose P4 ({} channels, {} candidates): {:.1} s wall (target ≤ 120 s: {}); \
+             verdict: {}",
+            rec.channels.len() + 1,
+            d.candidates.len() + d.failed.len(),
+            d.seconds,
+            if d.seconds <= 120.0 { "met" } else { "NOT met" },
+            d.verdict.text
+        );
+    }
     println!(
-        "diagnose --iterate P1: {}; added {:?}; {}\n{}",
-        since(t),
+        "diagnose --iterate P4: {loop_time}; added {:?}; {}\n{}",
         it.added,
         it.diagnoses
             .last()

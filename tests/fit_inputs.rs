@@ -308,3 +308,38 @@ fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
     let e = preset_toml(&bad, &st, "nan").unwrap_err();
     assert!(e.contains("`bl`"), "{e}");
 }
+
+/// Cheap multiple starts (issue 11 item 1): from a prior whose Kms is 25 % stiff, the start
+/// that scores best on the small-signal prefix is the one that divides Kms by the spread,
+/// which is the truth. Independent argument: the recording was rendered from the truth, so
+/// of the seven starts the truth has the lowest cost; a scorer that mixed up the starts or
+/// their signs would pick another.
+#[test]
+fn the_linear_stage_starts_from_the_best_of_the_cheap_starts() {
+    use voicecoil::diagnose::synthetic::{self, Imperfections};
+    use voicecoil::engine::Oversampling;
+    use voicecoil::fit::params::ParamMap;
+    use voicecoil::fit::recording::Mask;
+    use voicecoil::fit::{self, FitOptions, START_SPREAD};
+    use voicecoil::model::Strengths;
+    let truth = synthetic::test_driver();
+    let st = Strengths::all();
+    let rec =
+        synthetic::standard_recording(&truth, st, 0.3, 1, &Imperfections::default(), 3).unwrap();
+    let mut prior = truth.clone();
+    prior.kms = prior.kms.scaled(START_SPREAD);
+    let cfg = fit::engine_config(rec.sample_rate_hz, Oversampling::Auto);
+    let (range, i_peak) = fit::covered_range(&prior, st, &rec, &cfg).unwrap();
+    let mut map = ParamMap::new(prior.clone(), st, range, i_peak);
+    map.extend(fit::linear_params(&prior, &rec));
+    let all = Mask::all(rec.len(), 0);
+    let small = fit::small_signal_mask(&rec, &all).expect("a multi-level recording");
+    let best = fit::best_linear_start(&map, &rec, &small, cfg, &FitOptions::default());
+    let (got, want) = (best.kms.rest(), truth.kms.rest());
+    assert!(
+        (got / want - 1.0).abs() < 1e-9,
+        "Kms(0) of the chosen start {got} N/m, truth {want} N/m (prior {})",
+        prior.kms.rest()
+    );
+    assert_eq!(best.mms_kg, prior.mms_kg, "only Kms moves");
+}

@@ -33,6 +33,21 @@ pub struct DiagnoseArgs {
     /// With `--iterate`: write the final model (preset TOML) here.
     #[arg(long, requires = "iterate")]
     pub out: Option<PathBuf>,
+    /// Screen every candidate jointly with all of the base's parameters (about 3× slower);
+    /// by default the screening fits the candidate's own and the linear parameters, and
+    /// only the finalists refit everything jointly.
+    #[arg(long)]
+    pub joint_screening: bool,
+}
+
+impl DiagnoseArgs {
+    /// The diagnosis options these arguments ask for.
+    fn options(&self) -> DiagnoseOptions {
+        DiagnoseOptions {
+            screen_jointly: self.joint_screening,
+            ..DiagnoseOptions::default()
+        }
+    }
 }
 
 /// The candidate table as text.
@@ -126,10 +141,8 @@ pub fn run(a: &DiagnoseArgs) -> Result<(), String> {
     if a.iterate {
         return run_iterate(a, &spk, st, &rec);
     }
-    let d = diagnose::diagnose(&spk, st, &rec, &DiagnoseOptions::default(), &|l| {
-        eprintln!("{l}")
-    })
-    .map_err(|e| e.to_string())?;
+    let d = diagnose::diagnose(&spk, st, &rec, &a.options(), &|l| eprintln!("{l}"))
+        .map_err(|e| e.to_string())?;
     print!("{}", table_text(&d));
     println!("{}", d.verdict.text);
     if let Some(p) = &a.report {
@@ -151,14 +164,9 @@ fn run_iterate(
     st: voicecoil::model::Strengths,
     rec: &voicecoil::fit::recording::Recording,
 ) -> Result<(), String> {
-    let it = diagnose::iterate::iterate(
-        spk,
-        st,
-        rec,
-        &DiagnoseOptions::default(),
-        a.max_rounds,
-        &|l| eprintln!("{l}"),
-    )
+    let it = diagnose::iterate::iterate(spk, st, rec, &a.options(), a.max_rounds, &|l| {
+        eprintln!("{l}")
+    })
     .map_err(|e| e.to_string())?;
     for (k, d) in it.diagnoses.iter().enumerate() {
         println!("diagnosis {}:", k + 1);

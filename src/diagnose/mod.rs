@@ -8,7 +8,11 @@
 //!    [`DiagnoseOptions::right_within_db`] of each channel's own noise floor, nothing is
 //!    claimed.
 //! 3. **Candidates**: the base plus one catalogue effect it lacks (or a present curve in a
-//!    richer family), fitted jointly with every base parameter on the training half.
+//!    richer family), fitted on the training half: a screening of a few Jacobians with the
+//!    candidate's own and the linear parameters free (the base's curves were fitted in step
+//!    1; [`DiagnoseOptions::screen_jointly`] frees them too, at about 3× the cost), then the
+//!    best [`DiagnoseOptions::finalists`] refitted jointly with every base parameter. The
+//!    ranking at the top is that of the joint fits.
 //! 4. **Score**, per channel on the held-out half, over the channels whose base error stands
 //!    clearly above their own floor (an effect that lives in one channel, Doppler in the
 //!    pressure, is not drowned by the others); penalised per added parameter. A candidate
@@ -39,6 +43,10 @@ pub struct DiagnoseOptions {
     pub fit: FitOptions,
     /// Jacobians of each candidate's fit (from the fitted base): a screening.
     pub candidate_jacobians: usize,
+    /// Whether the screening fits every base parameter with the candidate's (else only the
+    /// linear ones: the base's curves were fitted already, and the finalists refit
+    /// everything jointly). Holding the base's curves makes a screening ~3× cheaper.
+    pub screen_jointly: bool,
     /// The best this many candidates of the screening fit on ...
     pub finalists: usize,
     /// ... for this many more Jacobians before the final ranking.
@@ -61,6 +69,7 @@ impl Default for DiagnoseOptions {
             block_s: 0.2,
             fit: FitOptions::default(),
             candidate_jacobians: 4,
+            screen_jointly: false,
             finalists: 3,
             finalist_jacobians: 8,
             penalty_db_per_param: 0.1,
@@ -75,6 +84,16 @@ impl Default for DiagnoseOptions {
 /// failed fit (diverged, or fitted the training blocks' noise): reported, never ranked. A
 /// smaller loss is an ordinary, insignificant candidate.
 pub const FAILED_FIT_DB: f64 = 3.0;
+
+/// A screening leader explaining at least this fraction of the base's excess over noise,
+/// while no other candidate explains [`CONTENDER_EXPLAINED`] of it, is the only finalist
+/// (P4's Doppler explains all of the pressure's excess, the next 1 %: polishing the others
+/// cost a fifth of the diagnosis).
+pub const CLEAR_WINNER_EXPLAINED: f64 = 0.95;
+
+/// A candidate explaining this fraction of the excess in the screening contests the leader
+/// and is polished with it.
+pub const CONTENDER_EXPLAINED: f64 = 0.5;
 
 /// What a candidate does to the model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -306,8 +325,11 @@ pub fn diagnose(
     let mut base_heldout = heldout_errors(&base_spk, st, rec, &train, &test, &delays, &opts.fit)?;
     // The null candidate: the base with nothing added, fitted on for the budget a
     // candidate gets. Without it an unconverged base makes every candidate look like the
-    // missing effect (each just fits on), and the control would claim one.
-    {
+    // missing effect (each just fits on), and the control would claim one. A base whose
+    // last stage the optimiser's own convergence test stopped needs none (fitting on gains
+    // less than the tolerance).
+    let base_settled = base.stages.last().is_some_and(|s| s.settled);
+    if !base_settled {
         let map = fit::refit_map(&base_spk, st, rec, range, i_peak);
         let zeros = vec![0.0; rec.channels.len()];
         let o = fit_on_train(
@@ -421,12 +443,14 @@ pub fn diagnose(
             let mut map = ParamMap::new(base_spk.clone(), st, range, i_peak);
             let n_base = {
                 let mut ps = fit::linear_params(&base_spk, rec);
-                ps.extend(
-                    params::present_effects(&base_spk, &st)
-                        .into_iter()
-                        .filter(|e| !(kind == CandidateKind::Richer && *e == effect))
-                        .flat_map(|e| params::own_params(&map, e)),
-                );
+                if opts.screen_jointly {
+                    ps.extend(
+                        params::present_effects(&base_spk, &st)
+                            .into_iter()
+                            .filter(|e| !(kind == CandidateKind::Richer && *e == effect))
+                            .flat_map(|e| params::own_params(&map, e)),
+                    );
+                }
                 map.extend(ps);
                 map.params.len()
             };
@@ -497,7 +521,21 @@ pub fn diagnose(
     candidates.sort_by(|a, b| b.score_db.total_cmp(&a.score_db));
     // 3. The finalists' fits run on from where the screening left them, so the winner's
     //    held-out fall is that of a converged fit, and the ranking is re-decided.
-    let n_final = opts.finalists.min(candidates.len());
+    // A clear winner is the only finalist: its screening explains nearly all of the excess
+    // over noise, and no other explains even half of it (a residual that another effect
+    // explains as well stays a contest: Le(x) against R2(x) in P1).
+    let clear_winner = match candidates.as_slice() {
+        [first, rest @ ..] => {
+            first.explained >= CLEAR_WINNER_EXPLAINED
+                && rest.iter().all(|c| c.explained < CONTENDER_EXPLAINED)
+        }
+        [] => false,
+    };
+    let n_final = if clear_winner {
+        1
+    } else {
+        opts.finalists.min(candidates.len())
+    };
     let polished: Vec<Candidate> = candidates[..n_final]
         .par_iter()
         .map(|c| {

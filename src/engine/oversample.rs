@@ -255,9 +255,12 @@ mod avx2 {
             let (cp, wp) = (c.as_ptr(), w.as_ptr());
             let mut sums = _mm256_setzero_pd();
             for k in 0..UP_WINDOW / 2 {
-                // [x0, x1] → [x0, x0, x1, x1]
-                let pair = _mm256_castpd128_pd256(_mm_loadu_pd(wp.add(2 * k)));
-                let x = _mm256_permute4x64_pd(pair, 0b01_01_00_00);
+                // [x0, x0, x1, x1], built from two duplicating loads (a cast of the pair
+                // and a lane permute compiled into a store/reload through the stack).
+                let x = _mm256_set_m128d(
+                    _mm_loaddup_pd(wp.add(2 * k + 1)),
+                    _mm_loaddup_pd(wp.add(2 * k)),
+                );
                 sums = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(4 * k)), x, sums);
             }
             let mut even = _mm256_castpd256_pd128(sums);

@@ -474,9 +474,11 @@ impl Processor {
     }
 
     /// Restricts the band-limited outputs to `outputs` (the others read 0), which saves their
-    /// anti-alias filtering; e.g. a plugin that plays only the pressure. Voltage, temperature
+    /// anti-alias filtering (and, without the pressure, the Doppler line); e.g. a plugin that
+    /// plays only the pressure, or a fit to current and displacement. Voltage, temperature
     /// rise and the meters are always computed. Never allocates.
     pub fn set_outputs(&mut self, outputs: &[Output]) {
+        let had_pressure = self.outputs[CH_P];
         self.outputs = [false; DECIMATED_CHANNELS];
         for o in outputs {
             let c = match o {
@@ -486,6 +488,11 @@ impl Processor {
                 Output::Pressure => CH_P,
             };
             self.outputs[c] = true;
+        }
+        if self.outputs[CH_P] && !had_pressure {
+            // The Doppler line stood still while the pressure was off: it restarts from
+            // silence (the pressure of the first path delay's samples is then zero).
+            self.line.reset();
         }
     }
 
@@ -654,11 +661,16 @@ impl Processor {
         q_dot: f64,
         emitted: &mut [f64; DECIMATED_CHANNELS],
     ) -> bool {
-        self.line.push(q_dot);
-        let doppler = self.controls.strength[Effect::Doppler.index()];
-        let x_doppler = (doppler * start.x).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
-        let delay = self.base_delay - x_doppler * self.samples_per_m;
-        let pressure = self.pressure_gain * self.line.read(delay);
+        // The Doppler line only feeds the pressure: without that output it stands still.
+        let pressure = if self.outputs[CH_P] {
+            self.line.push(q_dot);
+            let doppler = self.controls.strength[Effect::Doppler.index()];
+            let x_doppler = (doppler * start.x).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
+            let delay = self.base_delay - x_doppler * self.samples_per_m;
+            self.pressure_gain * self.line.read(delay)
+        } else {
+            0.0
+        };
         let mut frame = [0.0; DECIMATED_CHANNELS];
         frame[CH_I] = start.i;
         frame[CH_X] = start.x;
@@ -1048,5 +1060,56 @@ mod tests {
         }
         assert!(pa == sa && pb == sb);
         assert!(pa != pb);
+    }
+
+    /// Without the pressure output the Doppler line stands still (a fit to current and
+    /// displacement spares it): the other channels are bit for bit those of a processor with
+    /// every output, and the pressure switched back on restarts from a silent line, so after
+    /// the line's and the decimator's lengths it is again bit for bit the pressure of a
+    /// processor that always had it (the line holds q̇ only; the state never depends on it).
+    #[test]
+    fn the_pressure_output_off_changes_no_other_channel() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-b.toml");
+        let speaker = Speaker::from_preset_file(&path).unwrap();
+        let make = || {
+            let mut p = Processor::new(&speaker, &ProcessorConfig::new(48_000.0)).unwrap();
+            p.set_strengths(Strengths::all());
+            p.set_drive_gain(8.0);
+            p.snap_controls();
+            p
+        };
+        let n = 6_000;
+        let input: Vec<f32> = (0..n)
+            .map(|k| (2.0 * std::f64::consts::PI * 45.0 * k as f64 / 48_000.0).sin() as f32)
+            .collect();
+        let (mut all, mut some) = (make(), make());
+        some.set_outputs(&[Output::Current, Output::Displacement, Output::Velocity]);
+        let (mut a, mut b) = (vec![Frame::default(); n], vec![Frame::default(); n]);
+        let half = n / 2;
+        all.process(&input, &mut a);
+        some.process(&input[..half], &mut b[..half]);
+        some.set_outputs(&[
+            Output::Current,
+            Output::Displacement,
+            Output::Velocity,
+            Output::Pressure,
+        ]);
+        some.process(&input[half..], &mut b[half..]);
+        for k in 0..n {
+            assert_eq!(
+                (a[k].current, a[k].displacement, a[k].velocity),
+                (b[k].current, b[k].displacement, b[k].velocity),
+                "sample {k}"
+            );
+        }
+        assert!(b[..half].iter().all(|f| f.pressure == 0.0));
+        assert!(a[half..].iter().any(|f| f.pressure != 0.0));
+        // The line's length, then the decimator's window, in host samples.
+        let settled =
+            half + (all.line.max_delay() as usize + 4) / all.factor + DOWN_TAPS_PER_PHASE + 2;
+        assert!(settled < n);
+        for k in settled..n {
+            assert_eq!(a[k].pressure, b[k].pressure, "pressure at sample {k}");
+        }
     }
 }

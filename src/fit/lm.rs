@@ -108,6 +108,9 @@ pub struct LmOutcome {
     pub termination: String,
     /// True when the optimiser reports success.
     pub converged: bool,
+    /// True when MINPACK's own convergence tests stopped it (not a Jacobian or evaluation
+    /// budget): fitting on from here changes the cost by less than the tolerance.
+    pub settled: bool,
 }
 
 struct Problem<'a, R: Residuals> {
@@ -268,6 +271,7 @@ pub fn minimize_with_budget<R: Residuals>(
             jacobians: 0,
             termination: "no parameters".into(),
             converged: true,
+            settled: true,
         });
     }
     let problem = Problem {
@@ -321,6 +325,7 @@ pub fn minimize_with_budget<R: Residuals>(
         } else {
             format!("{:?}", report.termination)
         },
+        settled: !budget_used && report.termination.was_successful(),
         converged: budget_used
             || report.termination.was_successful()
             || matches!(

@@ -1,15 +1,15 @@
 //! `cargo xtask test [-- <test-harness args>]`: every test of the workspace, set-up included.
 //!
 //! 1. installs the missing system packages ([`crate::system_packages`]);
-//! 2. builds every test (`cargo test --workspace --no-run`, the `test` profile);
+//! 2. builds every test (`cargo test --workspace --features voicecoil/live --no-run`, the
+//!    `test` profile; the `live` feature for the live-stream test, in the same build);
 //! 3. bundles the plugin library that build made into `target/bundled/` (the CLAP host tests
 //!    load that file): the bundle costs no second compile of the dependency tree;
-//! 4. `cargo test --workspace`, with `CI` set so that a missing or stale bundle fails the
-//!    host tests instead of skipping them;
-//! 5. the live-stream test, which needs the `live` feature.
+//! 4. `cargo test --workspace --features voicecoil/live`, with `CI` set so that a missing or
+//!    stale bundle fails the host tests instead of skipping them.
 //!
-//! The bundle under test is the `test` profile's (optimised, with debug assertions and
-//! overflow checks); `cargo xtask bundle voicecoil-plugin --release` makes the one to ship.
+//! The bundle under test is the `test` profile's (optimised, with overflow checks, without
+//! debug assertions); `cargo xtask bundle voicecoil-plugin --release` makes the one to ship.
 //!
 //! At the end it prints the wall time of each step and of each test binary, slowest first.
 
@@ -30,15 +30,19 @@ pub fn run(args: &[String]) -> Result<()> {
         _ => bail!("usage: cargo xtask test [-- <test-harness args>]"),
     };
     let mut report = Report::default();
-    let workspace = ["test", "--workspace"];
+    // One build with the `live` feature serves every test: the code without the feature is
+    // the same code minus `voicecoil::live` and `play` (clippy checks that build), and a
+    // second build of voicecoil for the live-stream test alone cost minutes of CI.
+    let workspace = ["test", "--workspace", "--features", "voicecoil/live"];
 
     report.step("system packages", system_packages::ensure_installed)?;
     let plugin_lib = report.step("build the tests", || build_tests(&workspace))?;
     report.step("bundle the plugin", || bundle(&plugin_lib))?;
-    report.cargo_test("cargo test --workspace", &workspace, &harness)?;
-    let mut live = workspace.to_vec();
-    live.extend(["--features", "voicecoil/live", "--test", "live_play"]);
-    report.cargo_test("cargo test --features live", &live, &harness)?;
+    report.cargo_test(
+        "cargo test --workspace --features live",
+        &workspace,
+        &harness,
+    )?;
 
     report.print();
     Ok(())
