@@ -325,11 +325,11 @@ pub fn diagnose(
     let mut base_heldout = heldout_errors(&base_spk, st, rec, &train, &test, &delays, &opts.fit)?;
     // The null candidate: the base with nothing added, fitted on for the budget a
     // candidate gets. Without it an unconverged base makes every candidate look like the
-    // missing effect (each just fits on), and the control would claim one. A base whose
-    // last stage the optimiser's own convergence test stopped needs none (fitting on gains
-    // less than the tolerance).
-    let base_settled = base.stages.last().is_some_and(|s| s.settled);
-    if !base_settled {
+    // missing effect (each just fits on), and the control would claim one. It also restarts
+    // the nuisance delays at zero. It runs even when the base's last stage converged by
+    // MINPACK's own test: skipped then, P3's second diagnosis stayed 6 dB above the floor in
+    // the displacement at 2.5–4 kHz and ended "outside the catalogue".
+    {
         let map = fit::refit_map(&base_spk, st, rec, range, i_peak);
         let zeros = vec![0.0; rec.channels.len()];
         let o = fit_on_train(
@@ -544,14 +544,21 @@ pub fn diagnose(
                 return c.clone();
             };
             let map = fit::refit_map(&spk, cst, rec, range, i_peak);
-            let Ok(o) = fit_on_train(
+            let o = match fit_on_train(
                 &c.effect_key,
                 &map,
                 &c.delays_samples,
                 &c.heldout,
                 opts.finalist_jacobians,
-            ) else {
-                return c.clone();
+            ) {
+                Ok(o) => o,
+                Err(e) => {
+                    progress(&format!(
+                        "  {} (finalist): the joint refit failed ({e}); its screening stands",
+                        c.label
+                    ));
+                    return c.clone();
+                }
             };
             let heldout = o.report.after;
             let (reduction_db, explained) = score(&heldout);
