@@ -2,11 +2,18 @@
 //! voltage, compare every measured channel on a sample mask, after the
 //! channel's nuisance delay and (optionally) least-squares gain.
 //!
-//! Residual of channel c at sample n: `w_c·(m_c[n] − g_c·p_c[n − d_c])` with
+//! Residual of channel c at sample n: `w_c·(m_c[n + d_c] − g_c·p_c[n])` with
 //! `w_c = 10^((−70 − floor_c)/20)/(rms_c·√N)`: the residual in units of the channel's own
 //! noise (its floor from the silences, dB re its RMS), so the cost `½Σr²` is the maximum-
 //! likelihood one, and a channel at a −70 dB floor weighs as its normalised RMS error. A penalty keeps Bl, Kms and Le above
 //! 5 % of their rest values over the covered range (never unphysical curves).
+//!
+//! The optimiser's residual advances the *measurement* by the channel's delay `d_c` instead
+//! of delaying the prediction (the same sum of squares for band-limited signals: the delay
+//! is an all-pass on either side), so that the many evaluations at one set of delays (every
+//! Jacobian column of a physical parameter) share one delayed measurement, cached per
+//! channel and delay, and no engine run is followed by an FFT. The reported errors
+//! ([`Objective::errors_of_frames`]) delay the prediction, as `compare` does.
 
 use super::lm::Residuals;
 use super::params::ParamMap;
@@ -85,7 +92,13 @@ pub struct Objective<'a> {
     pub delay_params: bool,
     weights: Vec<f64>,
     last: Mutex<Option<LastRun>>,
+    /// Per channel: the measurement advanced by recently used delays (samples), newest last.
+    advanced: Mutex<Vec<Vec<(f64, Arc<Vec<f64>>)>>>,
 }
+
+/// Delayed measurements kept per channel: the current delays and the trial delays of a
+/// Jacobian's delay columns or a step (each channel's delay varies in one column).
+const ADVANCED_CACHE: usize = 3;
 
 impl<'a> Objective<'a> {
     /// A new objective; delays start at zero (see [`Objective::estimate_delays`]).
@@ -134,6 +147,12 @@ impl<'a> Objective<'a> {
             delay_params: false,
             weights,
             last: Mutex::new(None),
+            advanced: Mutex::new(
+                rec.channels
+                    .iter()
+                    .map(|(_, m)| vec![(0.0, Arc::new(m.clone()))])
+                    .collect(),
+            ),
         }
     }
 
@@ -278,14 +297,48 @@ impl<'a> Objective<'a> {
         Ok(())
     }
 
+    /// Measured channel `k` advanced by `delay_samples` (`m[n + d]`, [`fft::delayed`] by −d),
+    /// from the cache when it was made for this delay; `None` for a channel it does not have.
+    fn measured_advanced(&self, k: usize, delay_samples: f64) -> Option<Arc<Vec<f64>>> {
+        let d = if delay_samples.abs() > 1e-12 {
+            delay_samples
+        } else {
+            0.0
+        };
+        if let Some(hit) = self
+            .advanced
+            .lock()
+            .ok()?
+            .get(k)?
+            .iter()
+            .find(|(key, _)| *key == d)
+        {
+            return Some(hit.1.clone());
+        }
+        let made = Arc::new(fft::delayed(&self.rec.channels.get(k)?.1, -d));
+        if let Some(entries) = self.advanced.lock().ok()?.get_mut(k) {
+            // The undelayed measurement (first) stays; the oldest delayed one goes.
+            if entries.len() > ADVANCED_CACHE {
+                entries.remove(1);
+            }
+            entries.push((d, made.clone()));
+        }
+        Some(made)
+    }
+
     /// Least-squares gain of each channel on the mask (1 when gains are not estimated).
     pub fn gains(&self, predicted: &[Vec<f64>]) -> Vec<f64> {
-        self.rec
-            .channels
+        let measured: Vec<&[f64]> = self.rec.channels.iter().map(|(_, m)| &m[..]).collect();
+        self.gains_against(&measured, predicted)
+    }
+
+    /// [`Objective::gains`] against given `measured` channels (in `rec.channels` order).
+    fn gains_against(&self, measured: &[&[f64]], predicted: &[Vec<f64>]) -> Vec<f64> {
+        measured
             .iter()
             .zip(predicted)
             .enumerate()
-            .map(|(k, ((_, m), p))| {
+            .map(|(k, (m, p))| {
                 if !self.estimate_gain
                     || Some(k) == self.reference_channel
                     || self.pressure_scaled_by_sd(k)
@@ -378,13 +431,16 @@ impl Residuals for Objective<'_> {
         let mut out = Vec::with_capacity(self.residual_len());
         match self.raw(phys) {
             Some(raw) => {
-                let pred = self.delay_all(&raw, &delays);
-                let gains = self.gains(&pred);
-                for (((_, m), p), (g, w)) in self
-                    .rec
-                    .channels
+                let measured: Vec<Arc<Vec<f64>>> = delays
                     .iter()
-                    .zip(&pred)
+                    .enumerate()
+                    .map(|(k, &d)| self.measured_advanced(k, d))
+                    .collect::<Option<_>>()?;
+                let measured: Vec<&[f64]> = measured.iter().map(|m| &m[..]).collect();
+                let gains = self.gains_against(&measured, &raw);
+                for ((m, p), (g, w)) in measured
+                    .iter()
+                    .zip(raw.iter())
                     .zip(gains.iter().zip(&self.weights))
                 {
                     out.extend(self.mask.indices.iter().map(|&i| w * (m[i] - g * p[i])));
