@@ -9,6 +9,7 @@ pub mod compare;
 pub mod diagnose;
 pub mod engine;
 pub mod fit;
+pub mod lm;
 #[cfg(feature = "live")]
 pub mod live;
 pub mod machine;
@@ -17,3 +18,4 @@ pub mod model;
 pub mod report;
 pub mod small_signal;
 pub mod stimulus;
+pub mod synthetic;

@@ -13,7 +13,7 @@ use voicecoil::diagnose::curves::score::floored_db;
 use voicecoil::diagnose::curves::{
     diagnose_curves, fit_curves, synthetic_set, CurveDiagnosis, CurveOptions, CurveVerdictKind,
 };
-use voicecoil::diagnose::synthetic::test_driver;
+use voicecoil::synthetic::test_driver;
 use voicecoil::engine::Oversampling;
 use voicecoil::model::{Curve, Speaker, Strengths};
 
@@ -205,7 +205,7 @@ fn the_command_line_refuses_a_test_signal_that_contradicts_the_csv() {
     )
     .unwrap();
     let preset = dir.join("m.toml");
-    std::fs::write(&preset, voicecoil::diagnose::synthetic::TEST_DRIVER_TOML).unwrap();
+    std::fs::write(&preset, voicecoil::synthetic::TEST_DRIVER_TOML).unwrap();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_voicecoil"))
         .args(["diagnose", "--model"])
         .arg(&preset)

@@ -7,9 +7,9 @@
 //! and fitting lowers the held-out error by at least 10 dB; the control
 //! asserts no claim, the cone-mode case "outside the catalogue".
 
-use voicecoil::diagnose::synthetic::{self, Imperfections, Part};
+use voicecoil::synthetic::{self, Imperfections, Part};
 use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis, VerdictKind};
-use voicecoil::fit::recording::Channel;
+use voicecoil::measurement::recording::Channel;
 use voicecoil::model::{
     Creep, CreepElement, CreepForm, Curve, Effect, Enclosure, Speaker, Strengths,
 };

@@ -188,9 +188,9 @@ fn a_bundle_without_response_and_bad_options_are_named() {
 /// an all-zero response, a response that is only noise.
 #[test]
 fn degenerate_data_is_refused_by_fit_and_diagnose_with_the_reason() {
-    use voicecoil::diagnose::synthetic::{self, Gauss, Imperfections};
+    use voicecoil::synthetic::{self, Gauss, Imperfections};
     use voicecoil::diagnose::{self, DiagnoseOptions};
-    use voicecoil::fit::recording::Mask;
+    use voicecoil::measurement::recording::Mask;
     use voicecoil::fit::{self, FitOptions, FitPlan};
     use voicecoil::model::Strengths;
     let truth = synthetic::test_driver();
@@ -249,7 +249,7 @@ fn degenerate_data_is_refused_by_fit_and_diagnose_with_the_reason() {
 fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
     use voicecoil::fit::preset_out::preset_toml;
     use voicecoil::model::{Creep, CreepElement, CreepForm, Curve, Effect, Speaker, Strengths};
-    let mut s = voicecoil::diagnose::synthetic::test_driver();
+    let mut s = voicecoil::synthetic::test_driver();
     s.bl = Curve::polynomial(
         vec![
             7.43, 413.0, -1.01e5, -5.4e6, 8.7e8, 2.2e10, -4.8e12, -1.35e13, 1.2e16,
@@ -316,10 +316,10 @@ fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
 /// their signs would pick another.
 #[test]
 fn the_linear_stage_starts_from_the_best_of_the_cheap_starts() {
-    use voicecoil::diagnose::synthetic::{self, Imperfections};
+    use voicecoil::synthetic::{self, Imperfections};
     use voicecoil::engine::Oversampling;
     use voicecoil::fit::params::ParamMap;
-    use voicecoil::fit::recording::Mask;
+    use voicecoil::measurement::recording::Mask;
     use voicecoil::fit::{self, FitOptions, START_SPREAD};
     use voicecoil::model::Strengths;
     let truth = synthetic::test_driver();
@@ -328,7 +328,7 @@ fn the_linear_stage_starts_from_the_best_of_the_cheap_starts() {
         synthetic::standard_recording(&truth, st, 0.3, 1, &Imperfections::default(), 3).unwrap();
     let mut prior = truth.clone();
     prior.kms = prior.kms.scaled(START_SPREAD);
-    let cfg = fit::engine_config(rec.sample_rate_hz, Oversampling::Auto);
+    let cfg = voicecoil::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, Oversampling::Auto);
     let (range, i_peak) = fit::covered_range(&prior, st, &rec, &cfg).unwrap();
     let mut map = ParamMap::new(prior.clone(), st, range, i_peak);
     map.extend(fit::linear_params(&prior, &rec));

@@ -17,7 +17,7 @@ use voicecoil::compare::run::compare_recording;
 use voicecoil::compare::CompareOptions;
 use voicecoil::engine::{render_offline, Oversampling};
 use voicecoil::fit;
-use voicecoil::fit::recording::{Channel, MicDistanceSource, Recording};
+use voicecoil::measurement::recording::{Channel, MicDistanceSource, Recording};
 use voicecoil::measurement::{bundle_from_frames, Bundle};
 use voicecoil::model::{Speaker, Strengths, SPEED_OF_SOUND_M_S};
 
@@ -53,7 +53,7 @@ fn measurement_at_2_m(dir: &Path) -> (PathBuf, Bundle) {
     let volts: Vec<f32> = (0..(0.4 * FS_HZ) as usize)
         .map(|n| (3.0 * (2.0 * std::f64::consts::PI * 80.0 * n as f64 / FS_HZ).sin()) as f32)
         .collect();
-    let cfg = fit::engine_config(FS_HZ, Oversampling::Auto);
+    let cfg = voicecoil::engine::ProcessorConfig::for_measurement(FS_HZ, Oversampling::Auto);
     let frames = render_offline(&truth, &cfg, Strengths::all(), &volts).unwrap();
     let b = bundle_from_frames("driver-b at 2 m", FS_HZ as u32, &truth, &frames);
     let manifest = dir.join("at-2m.toml");

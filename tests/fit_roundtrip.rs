@@ -3,8 +3,8 @@
 //! linear parameters within 1 % and the Bl(x), Kms(x) curves within 2 % over
 //! the covered excursion range (issue 4).
 
-use voicecoil::diagnose::synthetic::{self, Imperfections};
-use voicecoil::fit::recording::{Channel, Mask};
+use voicecoil::synthetic::{self, Imperfections};
+use voicecoil::measurement::recording::{Channel, Mask};
 use voicecoil::fit::{self, FitOptions, FitPlan};
 use voicecoil::model::{Curve, Strengths};
 

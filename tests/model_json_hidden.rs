@@ -14,7 +14,7 @@ mod common;
 use voicecoil::compare::run::compare_recording;
 use voicecoil::compare::CompareOptions;
 use voicecoil::engine::Oversampling;
-use voicecoil::fit::recording::Recording;
+use voicecoil::measurement::recording::Recording;
 use voicecoil::measurement::Bundle;
 use voicecoil::model::Speaker;
 

@@ -19,7 +19,7 @@ mod common;
 
 use voicecoil::diagnose::iterate::{iterate, Iteration};
 use voicecoil::diagnose::{DiagnoseOptions, VerdictKind};
-use voicecoil::fit::recording::Recording;
+use voicecoil::measurement::recording::Recording;
 use voicecoil::measurement::Bundle;
 use voicecoil::model::Speaker;
 

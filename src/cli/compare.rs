@@ -9,7 +9,7 @@ use voicecoil::compare::distortion_csv::DistortionCurves;
 use voicecoil::compare::run::{compare_recording, html_report, summary_text};
 use voicecoil::compare::CompareOptions;
 use voicecoil::engine::Oversampling;
-use voicecoil::fit::recording::Recording;
+use voicecoil::measurement::recording::Recording;
 use voicecoil::measurement::Bundle;
 use voicecoil::model::{Speaker, Strengths};
 

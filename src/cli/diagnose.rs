@@ -162,7 +162,7 @@ fn run_iterate(
     a: &DiagnoseArgs,
     spk: &voicecoil::model::Speaker,
     st: voicecoil::model::Strengths,
-    rec: &voicecoil::fit::recording::Recording,
+    rec: &voicecoil::measurement::recording::Recording,
 ) -> Result<(), String> {
     let it = diagnose::iterate::iterate(spk, st, rec, &a.options(), a.max_rounds, &|l| {
         eprintln!("{l}")

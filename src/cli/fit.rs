@@ -6,7 +6,7 @@
 use super::compare::{load_recording_for, write_file, ModelArgs};
 use clap::Args;
 use std::path::PathBuf;
-use voicecoil::fit::recording::Mask;
+use voicecoil::measurement::recording::Mask;
 use voicecoil::fit::{self, FitOptions, FitPlan};
 use voicecoil::model::{Effect, Strengths};
 
@@ -74,7 +74,7 @@ impl Progress {
         }
     }
 
-    fn update(&self, stage: &str, p: &voicecoil::fit::lm::Progress) {
+    fn update(&self, stage: &str, p: &voicecoil::lm::Progress) {
         let msg = format!(
             "{stage}: {} evaluations, {} Jacobians, cost {:.3e} (best {:.3e})",
             p.evaluations, p.jacobians, p.cost, p.best_cost
@@ -140,7 +140,7 @@ pub fn run(a: &FitArgs) -> Result<(), String> {
     };
     let mask = Mask::all(rec.len(), 0);
     let reporter = Progress::new();
-    let progress = |stage: &str, p: &voicecoil::fit::lm::Progress| reporter.update(stage, p);
+    let progress = |stage: &str, p: &voicecoil::lm::Progress| reporter.update(stage, p);
     let out = fit::fit_staged(&spk, st, &rec, &mask, &plan, &opts, &progress)
         .map_err(|e| e.to_string())?;
     reporter.finish();

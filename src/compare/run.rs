@@ -8,7 +8,7 @@ use super::{
     Segmentation,
 };
 use crate::engine::{render_offline, EngineError, Oversampling};
-use crate::fit::recording::{Channel, MicDistance, Recording};
+use crate::measurement::recording::{Channel, MicDistance, Recording};
 use crate::model::{Speaker, Strengths};
 use crate::report::html::escape;
 use serde::Serialize;
@@ -70,7 +70,7 @@ pub fn compare_recording(
     opts: &CompareOptions,
     oversampling: Oversampling,
 ) -> Result<CompareReport, EngineError> {
-    let cfg = crate::fit::engine_config(rec.sample_rate_hz, oversampling);
+    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, oversampling);
     let frames = render_offline(&rec.speaker_at_setup(spk), &cfg, st, &rec.voltage_f32())?;
     let seg = segment(&rec.voltage, rec.sample_rate_hz, &SegmentOptions::default());
     let mut channels = Vec::new();

@@ -5,7 +5,7 @@
 
 use super::story::Story;
 use super::{diagnose, noise_floors, DiagnoseOptions, Diagnosis, VerdictKind};
-use crate::fit::recording::{Mask, Recording};
+use crate::measurement::recording::{Mask, Recording};
 use crate::fit::{self, lm, FitError, FitPlan, FitResult};
 use crate::model::{Speaker, Strengths};
 
@@ -40,16 +40,16 @@ fn errors_on(
     rec: &Recording,
     mask: &Mask,
     opts: &fit::FitOptions,
-) -> Result<Vec<(crate::fit::recording::Channel, f64)>, FitError> {
+) -> Result<Vec<(crate::measurement::recording::Channel, f64)>, FitError> {
     let map = crate::fit::params::ParamMap::new(s.clone(), st, (-1e-3, 1e-3), 1.0);
-    let cfg = fit::engine_config(rec.sample_rate_hz, opts.oversampling);
+    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
     let mut o = fit::objective::Objective::new(&map, rec, mask, cfg, opts);
     o.estimate_delays(&[])?;
     let f = o.simulate(&[])?;
     Ok(o.errors_of_frames(&f, &o.delays_samples, mask).0)
 }
 
-fn after(f: &FitResult) -> Vec<(crate::fit::recording::Channel, f64)> {
+fn after(f: &FitResult) -> Vec<(crate::measurement::recording::Channel, f64)> {
     f.stages
         .last()
         .map(|s| s.after.iter().map(|c| (c.channel, c.error_db)).collect())

@@ -23,11 +23,10 @@
 pub mod curves;
 pub mod iterate;
 pub mod story;
-pub mod synthetic;
 pub mod verdict;
 
 use crate::fit::params::{self, ParamMap};
-use crate::fit::recording::{Channel, Mask, Recording};
+use crate::measurement::recording::{Channel, Mask, Recording};
 use crate::fit::{self, lm, ChannelError, FitError, FitOptions};
 use crate::model::{Effect, Speaker, Strengths};
 use rayon::prelude::*;
@@ -237,7 +236,7 @@ fn heldout_errors(
     opts: &FitOptions,
 ) -> Result<Vec<ChannelError>, FitError> {
     let map = ParamMap::new(spk.clone(), st, (-1e-3, 1e-3), 1.0);
-    let cfg = fit::engine_config(rec.sample_rate_hz, opts.oversampling);
+    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
     let obj = fit::objective::Objective::new(&map, rec, train, cfg, opts);
     let frames = obj.simulate(&[])?;
     Ok(obj
@@ -283,7 +282,7 @@ pub fn diagnose(
     let block = (opts.block_s * rec.sample_rate_hz) as usize;
     let train = Mask::alternating(n, block, 0, 0);
     let test = Mask::alternating(n, block, 1, 0);
-    let cfg = fit::engine_config(rec.sample_rate_hz, opts.fit.oversampling);
+    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.fit.oversampling);
     let quiet = |_: &str, _: &lm::Progress| {};
     // A fit of `map` on the training blocks, reported on the held-out ones: the null
     // candidate, each candidate and each finalist.

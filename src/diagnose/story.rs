@@ -2,7 +2,7 @@
 //! (start model → fitted → + effect 1 → …), as one table and one plot.
 
 use crate::compare::report::{svg_plot, Axes, Series};
-use crate::fit::recording::Channel;
+use crate::measurement::recording::Channel;
 use serde::Serialize;
 use std::fmt::Write;
 

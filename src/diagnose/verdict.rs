@@ -3,7 +3,7 @@
 use super::{Candidate, DiagnoseOptions};
 use crate::compare::{self, CompareOptions};
 use crate::engine::{render_offline, ProcessorConfig};
-use crate::fit::recording::Recording;
+use crate::measurement::recording::Recording;
 use crate::fit::ChannelError;
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;

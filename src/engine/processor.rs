@@ -79,6 +79,21 @@ impl ProcessorConfig {
             smoothing_ms: 20.0,
         }
     }
+
+    /// The configuration that reproduces a measurement at `sample_rate_hz` (compare, fit,
+    /// diagnose): the pressure includes the propagation delay `r/c`, as a microphone at
+    /// distance `r` records it and as `render` writes it by default (with Doppler on, the
+    /// pressure without it is not a pure shift of the pressure with it: the cone position is
+    /// read at the reception instant, so a nuisance delay cannot absorb the difference);
+    /// controls ramp in 1 ms.
+    pub fn for_measurement(sample_rate_hz: f64, oversampling: Oversampling) -> ProcessorConfig {
+        ProcessorConfig {
+            sample_rate_hz,
+            oversampling,
+            propagation_delay: true,
+            smoothing_ms: 1.0,
+        }
+    }
 }
 
 /// Why a processor could not be built.

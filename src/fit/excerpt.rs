@@ -11,7 +11,7 @@
 //!   the default configuration's by at least 10 dB less than the noise floor
 //!   (−80 dB when the noise cannot be estimated).
 
-use super::recording::{Mask, Recording};
+use crate::measurement::recording::{Mask, Recording};
 use crate::compare::{self, ratio_db};
 use crate::engine::Frame;
 

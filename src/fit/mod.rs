@@ -13,11 +13,10 @@
 //! a result that is not is refused with [`FitError::Unphysical`].
 
 pub mod excerpt;
-pub mod lm;
+
 pub mod objective;
 pub mod params;
 pub mod preset_out;
-pub mod recording;
 
 use crate::compare::{segment, SegmentOptions};
 use crate::engine::{EngineError, Oversampling, ProcessorConfig};
@@ -25,7 +24,8 @@ use crate::model::{Effect, Speaker, Strengths};
 use objective::Objective;
 use params::{CurveId, Param, ParamMap, Scalar};
 use rayon::prelude::*;
-use recording::{Channel, Mask, Recording};
+use crate::lm;
+use crate::measurement::recording::{self, Channel, Mask, Recording};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -123,19 +123,6 @@ const LM_TOL: f64 = 1e-6;
 /// loudest one before by this factor.
 const LEVEL_STEP: f64 = 1.2;
 
-/// Engine configuration used for comparing and fitting at `sample_rate_hz`. The pressure
-/// includes the propagation delay `r/c`, as a microphone at distance `r` records it (the
-/// measurement's distance when it states one, see [`recording::Recording::speaker_at_setup`]) and as `render` writes it by default: with Doppler on, the pressure without it
-/// is not a pure shift of the pressure with it (the cone position is read at the reception
-/// instant), so a nuisance delay cannot absorb the difference.
-pub fn engine_config(sample_rate_hz: f64, oversampling: Oversampling) -> ProcessorConfig {
-    ProcessorConfig {
-        sample_rate_hz,
-        oversampling,
-        propagation_delay: true,
-        smoothing_ms: 1.0,
-    }
-}
 
 /// One fitted parameter in a report.
 #[derive(Clone, Debug, Serialize)]
@@ -531,8 +518,8 @@ pub fn fit_stage(
 ) -> Result<StageOutcome, FitError> {
     let t0 = std::time::Instant::now();
     let fs = rec.sample_rate_hz;
-    let full_cfg = engine_config(fs, opts.oversampling);
-    let iter_cfg = engine_config(fs, opts.iteration_oversampling);
+    let full_cfg = ProcessorConfig::for_measurement(fs, opts.oversampling);
+    let iter_cfg = ProcessorConfig::for_measurement(fs, opts.iteration_oversampling);
     let p0 = map.start_vector();
     let report_obj = Objective::new(map, rec, mask, full_cfg, opts);
     let (delays, fit_delays) = match start.delays {
@@ -753,7 +740,7 @@ pub fn fit_staged(
         .validate()
         .map_err(|e| FitError::Model(e.to_string()))?;
     check_data(rec)?;
-    let cfg = engine_config(rec.sample_rate_hz, opts.oversampling);
+    let cfg = ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
     let (range, i_peak) = covered_range(start, strengths, rec, &cfg)?;
     let start = &params::restricted_to(start, range);
     let mut stages: Vec<StageReport> = Vec::new();

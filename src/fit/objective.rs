@@ -15,9 +15,9 @@
 //! channel and delay, and no engine run is followed by an FFT. The reported errors
 //! ([`Objective::errors_of_frames`]) delay the prediction, as `compare` does.
 
-use super::lm::Residuals;
+use crate::lm::Residuals;
 use super::params::ParamMap;
-use super::recording::{Channel, Mask, Recording};
+use crate::measurement::recording::{Channel, Mask, Recording};
 use crate::compare::{align, fft, ratio_db};
 use crate::engine::{EngineError, Frame, Output, Processor, ProcessorConfig};
 use crate::model::Speaker;

@@ -640,7 +640,7 @@ mod tests {
 
     #[test]
     fn zero_parameters_are_the_input_model_exactly() {
-        let mut base = crate::diagnose::synthetic::test_driver();
+        let mut base = crate::synthetic::test_driver();
         base.bl = Curve::polynomial(
             vec![5.0, 0.0, -3e4, 0.0, -1.2e9, 0.0, 1.3e13],
             (-0.01, 0.01),
@@ -675,7 +675,7 @@ mod tests {
 
     #[test]
     fn le_i_correction_adds_to_the_input() {
-        let mut base = crate::diagnose::synthetic::test_driver();
+        let mut base = crate::synthetic::test_driver();
         base.le_i = Curve::polynomial(vec![1.0, -0.05, -0.02], (-3.0, 3.0)).positive();
         let mut map = ParamMap::new(base.clone(), Strengths::all(), (-4e-3, 4e-3), 2.0);
         let ps = effect_params(&mut map, Effect::LeCurrent);

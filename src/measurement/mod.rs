@@ -12,6 +12,7 @@ mod error;
 mod frames;
 mod manifest;
 mod quantity;
+pub mod recording;
 mod stream;
 mod wav;
 

@@ -21,7 +21,7 @@
 
 use super::data::{SmallSignalData, Transfer, TransferKind};
 use super::model::{knudsen_jensen_creep, LinearModel};
-use crate::fit::lm::{minimize, LmOptions};
+use crate::lm::{minimize, LmOptions};
 use std::f64::consts::PI;
 
 /// The model variants, in order of increasing detail.

@@ -291,14 +291,14 @@ pub fn engine_transfers(
 /// `rec`, with at most `max_evaluations` model evaluations.
 pub fn fit_linear(
     start: &Speaker,
-    rec: &voicecoil::fit::recording::Recording,
+    rec: &voicecoil::measurement::recording::Recording,
     max_evaluations: usize,
 ) -> voicecoil::fit::FitResult {
     voicecoil::fit::fit_staged(
         start,
         Strengths::all(),
         rec,
-        &voicecoil::fit::recording::Mask::all(rec.len(), 0),
+        &voicecoil::measurement::recording::Mask::all(rec.len(), 0),
         &voicecoil::fit::FitPlan::Linear,
         &voicecoil::fit::FitOptions {
             max_evaluations,

@@ -12,7 +12,7 @@
 //! 3. Candidates: every catalogue effect the model lacks (that curves can show: heating is
 //!    not one, a stepped-sine curve does not hold its time course) and richer curves for
 //!    Bl(x), Kms(x), Le(x) and Le(i) when present. Each is fitted
-//!    ([`crate::fit::lm`], parameters of [`crate::fit::params::ParamMap`], the linear
+//!    ([`crate::lm`], parameters of [`crate::fit::params::ParamMap`], the linear
 //!    parameters fixed) to the training frequencies, in dB with a soft floor, and scored on
 //!    the held-out ones: RMS of predicted − measured (dB). Significant: the held-out RMS
 //!    falls by more than 1 dB + 0.1 dB per added parameter.
@@ -29,7 +29,7 @@ pub mod score;
 use crate::compare::distortion::SteadyPlan;
 use crate::compare::distortion_csv::{DistortionCurves, DistortionPoint};
 use crate::engine::EngineError;
-use crate::fit::lm::{self, LmOptions};
+use crate::lm::{self, LmOptions};
 use crate::fit::params::{self, Param, ParamMap};
 use crate::model::{Effect, Enclosure, Speaker, Strengths};
 use data::{CurveSet, FrequencyGrid, TestKind};
@@ -1037,7 +1037,7 @@ pub fn synthetic_set(
     let excs = score::level_grid(0, &named, &grid);
     let which: Vec<usize> = (0..excs.len()).collect();
     let preds = score::predict_many(truth, st, sets, &excs, &which, plan, fs)?;
-    let mut g = crate::diagnose::synthetic::Gauss::new(seed);
+    let mut g = crate::synthetic::Gauss::new(seed);
     for (e, p) in excs.iter().zip(&preds) {
         for (c, name) in kind.components().iter().enumerate() {
             curves.points.push(DistortionPoint {

@@ -4,7 +4,7 @@
 
 use crate::compare::fft;
 use crate::engine::{render_offline, EngineError, Oversampling, ProcessorConfig};
-use crate::fit::recording::{Channel, Recording};
+use crate::measurement::recording::{Channel, Recording};
 use crate::model::{Speaker, Strengths};
 use realfft::num_complex::Complex64;
 
@@ -243,7 +243,7 @@ pub fn lowpass2_zero_phase(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f6
 /// at least (more accurate than the fitter's automatic choice is not needed:
 /// both use the same engine, so the test is about identification).
 pub fn truth_config(sample_rate_hz: f64) -> ProcessorConfig {
-    crate::fit::engine_config(sample_rate_hz, Oversampling::Auto)
+    crate::engine::ProcessorConfig::for_measurement(sample_rate_hz, Oversampling::Auto)
 }
 
 /// Alters a clean channel before the imperfections (an effect outside the catalogue).
@@ -294,9 +294,9 @@ pub fn measure(
         voltage: volts.to_vec(),
         channels: out,
         origin: "synthetic".into(),
-        mic_distance: Some(crate::fit::recording::MicDistance {
+        mic_distance: Some(crate::measurement::recording::MicDistance {
             distance_m: truth.mic_distance_m,
-            source: crate::fit::recording::MicDistanceSource::Measurement,
+            source: crate::measurement::recording::MicDistanceSource::Measurement,
         }),
     })
 }
