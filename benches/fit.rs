@@ -13,8 +13,8 @@
 use std::path::PathBuf;
 use std::time::Instant;
 use voicecoil::diagnose::{iterate, DiagnoseOptions};
-use voicecoil::measurement::recording::{Mask, Recording};
 use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::measurement::recording::{Mask, Recording};
 use voicecoil::measurement::Bundle;
 use voicecoil::model::{Speaker, Strengths};
 

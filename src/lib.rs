@@ -9,9 +9,9 @@ pub mod compare;
 pub mod diagnose;
 pub mod engine;
 pub mod fit;
-pub mod lm;
 #[cfg(feature = "live")]
 pub mod live;
+pub mod lm;
 pub mod machine;
 pub mod measurement;
 pub mod model;

@@ -13,9 +13,9 @@ use voicecoil::diagnose::curves::score::floored_db;
 use voicecoil::diagnose::curves::{
     diagnose_curves, fit_curves, synthetic_set, CurveDiagnosis, CurveOptions, CurveVerdictKind,
 };
-use voicecoil::synthetic::test_driver;
 use voicecoil::engine::Oversampling;
 use voicecoil::model::{Curve, Speaker, Strengths};
+use voicecoil::synthetic::test_driver;
 
 const FS: f64 = 48_000.0;
 

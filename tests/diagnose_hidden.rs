@@ -7,12 +7,12 @@
 //! and fitting lowers the held-out error by at least 10 dB; the control
 //! asserts no claim, the cone-mode case "outside the catalogue".
 
-use voicecoil::synthetic::{self, Imperfections, Part};
 use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis, VerdictKind};
 use voicecoil::measurement::recording::Channel;
 use voicecoil::model::{
     Creep, CreepElement, CreepForm, Curve, Effect, Enclosure, Speaker, Strengths,
 };
+use voicecoil::synthetic::{self, Imperfections, Part};
 
 const FS: f64 = 48_000.0;
 

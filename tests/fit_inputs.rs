@@ -188,11 +188,11 @@ fn a_bundle_without_response_and_bad_options_are_named() {
 /// an all-zero response, a response that is only noise.
 #[test]
 fn degenerate_data_is_refused_by_fit_and_diagnose_with_the_reason() {
-    use voicecoil::synthetic::{self, Gauss, Imperfections};
     use voicecoil::diagnose::{self, DiagnoseOptions};
-    use voicecoil::measurement::recording::Mask;
     use voicecoil::fit::{self, FitOptions, FitPlan};
+    use voicecoil::measurement::recording::Mask;
     use voicecoil::model::Strengths;
+    use voicecoil::synthetic::{self, Gauss, Imperfections};
     let truth = synthetic::test_driver();
     let good = synthetic::standard_recording(
         &truth,
@@ -316,19 +316,20 @@ fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
 /// their signs would pick another.
 #[test]
 fn the_linear_stage_starts_from_the_best_of_the_cheap_starts() {
-    use voicecoil::synthetic::{self, Imperfections};
     use voicecoil::engine::Oversampling;
     use voicecoil::fit::params::ParamMap;
-    use voicecoil::measurement::recording::Mask;
     use voicecoil::fit::{self, FitOptions, START_SPREAD};
+    use voicecoil::measurement::recording::Mask;
     use voicecoil::model::Strengths;
+    use voicecoil::synthetic::{self, Imperfections};
     let truth = synthetic::test_driver();
     let st = Strengths::all();
     let rec =
         synthetic::standard_recording(&truth, st, 0.3, 1, &Imperfections::default(), 3).unwrap();
     let mut prior = truth.clone();
     prior.kms = prior.kms.scaled(START_SPREAD);
-    let cfg = voicecoil::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, Oversampling::Auto);
+    let cfg =
+        voicecoil::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, Oversampling::Auto);
     let (range, i_peak) = fit::covered_range(&prior, st, &rec, &cfg).unwrap();
     let mut map = ParamMap::new(prior.clone(), st, range, i_peak);
     map.extend(fit::linear_params(&prior, &rec));
@@ -342,4 +343,50 @@ fn the_linear_stage_starts_from_the_best_of_the_cheap_starts() {
         prior.kms.rest()
     );
     assert_eq!(best.mms_kg, prior.mms_kg, "only Kms moves");
+}
+
+#[test]
+fn a_trial_that_needs_a_far_higher_rate_is_a_bad_step_not_a_render() {
+    // An optimiser step to a Bl(x) that rises steeply towards the ends of the range (its
+    // second Chebyshev coefficient 30× the rest value) makes the model stiff:
+    // `Oversampling::Auto` would render it at 16× (at 10⁴, 256×: minutes for a diagnosis). The objective scores it as a bad step instead: the
+    // same residual as an unphysical model.
+    use voicecoil::engine::{Oversampling, ProcessorConfig};
+    use voicecoil::fit::objective::{Objective, MAX_TRIAL_FACTOR_GROWTH};
+    use voicecoil::fit::params::{CurveId, Param, ParamMap};
+    use voicecoil::fit::{self, FitOptions};
+    use voicecoil::lm::Residuals;
+    use voicecoil::measurement::recording::Mask;
+    use voicecoil::model::Strengths;
+    use voicecoil::synthetic::{self, Imperfections};
+    let truth = synthetic::test_driver();
+    let st = Strengths::all();
+    let rec =
+        synthetic::standard_recording(&truth, st, 0.1, 1, &Imperfections::default(), 5).unwrap();
+    let cfg = ProcessorConfig::for_measurement(rec.sample_rate_hz, Oversampling::Auto);
+    let (range, i_peak) = fit::covered_range(&truth, st, &rec, &cfg).unwrap();
+    let mut map = ParamMap::new(truth.clone(), st, range, i_peak);
+    map.extend([Param::Shape(CurveId::Bl, 2), Param::Shape(CurveId::Bl, 1)]);
+    let mask = Mask::all(rec.len(), 0);
+    let obj = Objective::new(&map, &rec, &mask, cfg, &FitOptions::default());
+    let at_start = obj.residuals(&[0.0, 0.0]).unwrap();
+    // The stiff trial needs far more than the allowed growth of the start's internal rate.
+    let start_factor = voicecoil::engine::Processor::new(&rec.speaker_at_setup(&truth), &cfg)
+        .unwrap()
+        .oversampling_factor() as usize;
+    let wild_v = [30.0, 0.0];
+    let stiff = map.speaker(&wild_v);
+    let needed = voicecoil::engine::Processor::new(&rec.speaker_at_setup(&stiff), &cfg)
+        .unwrap()
+        .oversampling_factor() as usize;
+    assert!(
+        needed > MAX_TRIAL_FACTOR_GROWTH * start_factor,
+        "the stiff trial needs {needed}×, the start {start_factor}×: no test"
+    );
+    let wild = obj.residuals(&wild_v).unwrap();
+    // A Bl(x) that falls below 5 % of its rest value: unphysical, the objective's bad step.
+    let unphysical = obj.residuals(&[0.0, 50.0]).unwrap();
+    let n = wild.len() - 1; // the last residual is the curve penalty
+    assert!(wild[..n] == unphysical[..n], "the wild trial was rendered");
+    assert!(wild[..n] != at_start[..n]);
 }

@@ -9,8 +9,8 @@ mod common;
 use common::{assert_stage_errors_below, fit_linear};
 use std::path::Path;
 use voicecoil::engine::{render_offline, Oversampling, ProcessorConfig};
-use voicecoil::measurement::recording::Recording;
 use voicecoil::measurement::bundle_from_frames;
+use voicecoil::measurement::recording::Recording;
 use voicecoil::model::{Speaker, Strengths};
 
 #[test]

@@ -3,10 +3,10 @@
 //! linear parameters within 1 % and the Bl(x), Kms(x) curves within 2 % over
 //! the covered excursion range (issue 4).
 
-use voicecoil::synthetic::{self, Imperfections};
-use voicecoil::measurement::recording::{Channel, Mask};
 use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::measurement::recording::{Channel, Mask};
 use voicecoil::model::{Curve, Strengths};
+use voicecoil::synthetic::{self, Imperfections};
 
 #[test]
 fn linear_and_curves_are_recovered_from_noise_free_data() {

@@ -8,13 +8,13 @@ use clap::Args;
 use std::path::PathBuf;
 use voicecoil::compare::report::html_page;
 use voicecoil::diagnose::story::Story;
-use voicecoil::synthetic::{self, Imperfections};
 use voicecoil::diagnose::{self, DiagnoseOptions};
 use voicecoil::fit::objective::Objective;
 use voicecoil::fit::params::ParamMap;
-use voicecoil::measurement::recording::{Channel, Mask, Recording};
 use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::measurement::recording::{Channel, Mask, Recording};
 use voicecoil::model::{Effect, Speaker, Strengths};
+use voicecoil::synthetic::{self, Imperfections};
 
 /// Arguments of `demo`.
 #[derive(Args, Debug)]
@@ -31,7 +31,10 @@ fn errors(spk: &Speaker, st: Strengths, rec: &Recording) -> Result<Vec<(Channel,
         &map,
         rec,
         &mask,
-        voicecoil::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, voicecoil::engine::Oversampling::Auto),
+        voicecoil::engine::ProcessorConfig::for_measurement(
+            rec.sample_rate_hz,
+            voicecoil::engine::Oversampling::Auto,
+        ),
         &FitOptions::default(),
     );
     obj.estimate_delays(&[]).map_err(|e| e.to_string())?;

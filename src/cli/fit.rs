@@ -6,8 +6,8 @@
 use super::compare::{load_recording_for, write_file, ModelArgs};
 use clap::Args;
 use std::path::PathBuf;
-use voicecoil::measurement::recording::Mask;
 use voicecoil::fit::{self, FitOptions, FitPlan};
+use voicecoil::measurement::recording::Mask;
 use voicecoil::model::{Effect, Strengths};
 
 /// Arguments of `fit`.

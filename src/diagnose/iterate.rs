@@ -5,8 +5,9 @@
 
 use super::story::Story;
 use super::{diagnose, noise_floors, DiagnoseOptions, Diagnosis, VerdictKind};
+use crate::fit::{self, FitError, FitPlan, FitResult};
+use crate::lm;
 use crate::measurement::recording::{Mask, Recording};
-use crate::fit::{self, lm, FitError, FitPlan, FitResult};
 use crate::model::{Speaker, Strengths};
 
 /// The outcome of [`iterate`].
@@ -42,7 +43,8 @@ fn errors_on(
     opts: &fit::FitOptions,
 ) -> Result<Vec<(crate::measurement::recording::Channel, f64)>, FitError> {
     let map = crate::fit::params::ParamMap::new(s.clone(), st, (-1e-3, 1e-3), 1.0);
-    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
+    let cfg =
+        crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
     let mut o = fit::objective::Objective::new(&map, rec, mask, cfg, opts);
     o.estimate_delays(&[])?;
     let f = o.simulate(&[])?;

@@ -26,8 +26,9 @@ pub mod story;
 pub mod verdict;
 
 use crate::fit::params::{self, ParamMap};
+use crate::fit::{self, ChannelError, FitError, FitOptions};
+use crate::lm;
 use crate::measurement::recording::{Channel, Mask, Recording};
-use crate::fit::{self, lm, ChannelError, FitError, FitOptions};
 use crate::model::{Effect, Speaker, Strengths};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -236,7 +237,8 @@ fn heldout_errors(
     opts: &FitOptions,
 ) -> Result<Vec<ChannelError>, FitError> {
     let map = ParamMap::new(spk.clone(), st, (-1e-3, 1e-3), 1.0);
-    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
+    let cfg =
+        crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
     let obj = fit::objective::Objective::new(&map, rec, train, cfg, opts);
     let frames = obj.simulate(&[])?;
     Ok(obj
@@ -282,7 +284,8 @@ pub fn diagnose(
     let block = (opts.block_s * rec.sample_rate_hz) as usize;
     let train = Mask::alternating(n, block, 0, 0);
     let test = Mask::alternating(n, block, 1, 0);
-    let cfg = crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.fit.oversampling);
+    let cfg =
+        crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.fit.oversampling);
     let quiet = |_: &str, _: &lm::Progress| {};
     // A fit of `map` on the training blocks, reported on the held-out ones: the null
     // candidate, each candidate and each finalist.
@@ -304,7 +307,22 @@ pub fn diagnose(
             )
         };
 
-    // 1. Base: every parameter the model has, refitted on the training part.
+    // 1. Base: every parameter the model has, refitted on the training part; a line per
+    // Jacobian (the base is the longest single fit of a diagnosis).
+    let last_reported = std::sync::Mutex::new((String::new(), 0usize));
+    let base_progress = |stage: &str, p: &lm::Progress| {
+        if let Ok(mut last) = last_reported.lock() {
+            if last.0 != stage || last.1 != p.jacobians {
+                *last = (stage.to_string(), p.jacobians);
+                progress(&format!(
+                    "  base, {stage}: {} Jacobians, cost {:.3e} ({:.0} s)",
+                    p.jacobians,
+                    p.best_cost,
+                    t0.elapsed().as_secs_f64()
+                ));
+            }
+        }
+    };
     let base = fit::fit_staged(
         model,
         strengths,
@@ -312,7 +330,7 @@ pub fn diagnose(
         &train,
         &fit::FitPlan::All,
         &opts.fit,
-        &quiet,
+        &base_progress,
     )?;
     let (mut base_spk, st) = (base.speaker, base.strengths);
     let mut delays: Vec<f64> = base

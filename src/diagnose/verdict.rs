@@ -3,8 +3,8 @@
 use super::{Candidate, DiagnoseOptions};
 use crate::compare::{self, CompareOptions};
 use crate::engine::{render_offline, ProcessorConfig};
-use crate::measurement::recording::Recording;
 use crate::fit::ChannelError;
+use crate::measurement::recording::Recording;
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 

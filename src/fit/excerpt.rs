@@ -11,9 +11,9 @@
 //!   the default configuration's by at least 10 dB less than the noise floor
 //!   (−80 dB when the noise cannot be estimated).
 
-use crate::measurement::recording::{Mask, Recording};
 use crate::compare::{self, ratio_db};
 use crate::engine::Frame;
+use crate::measurement::recording::{Mask, Recording};
 
 /// Assumed noise floor when the recording has no silence to estimate it from, dB.
 pub const DEFAULT_FLOOR_DB: f64 = -80.0;

@@ -20,12 +20,12 @@ pub mod preset_out;
 
 use crate::compare::{segment, SegmentOptions};
 use crate::engine::{EngineError, Oversampling, ProcessorConfig};
+use crate::lm;
+use crate::measurement::recording::{Channel, Mask, Recording};
 use crate::model::{Effect, Speaker, Strengths};
 use objective::Objective;
 use params::{CurveId, Param, ParamMap, Scalar};
 use rayon::prelude::*;
-use crate::lm;
-use crate::measurement::recording::{self, Channel, Mask, Recording};
 use serde::Serialize;
 use thiserror::Error;
 
@@ -122,7 +122,6 @@ const LM_TOL: f64 = 1e-6;
 /// A new level of the continuation starts where the segment RMS voltage exceeds the
 /// loudest one before by this factor.
 const LEVEL_STEP: f64 = 1.2;
-
 
 /// One fitted parameter in a report.
 #[derive(Clone, Debug, Serialize)]

@@ -2,26 +2,19 @@
 //! voltage, compare every measured channel on a sample mask, after the
 //! channel's nuisance delay and (optionally) least-squares gain.
 //!
-//! Residual of channel c at sample n: `w_c·(m_c[n + d_c] − g_c·p_c[n])` with
+//! Residual of channel c at sample n: `w_c·(m_c[n] − g_c·p_c[n − d_c])` with
 //! `w_c = 10^((−70 − floor_c)/20)/(rms_c·√N)`: the residual in units of the channel's own
 //! noise (its floor from the silences, dB re its RMS), so the cost `½Σr²` is the maximum-
 //! likelihood one, and a channel at a −70 dB floor weighs as its normalised RMS error. A penalty keeps Bl, Kms and Le above
 //! 5 % of their rest values over the covered range (never unphysical curves).
-//!
-//! The optimiser's residual advances the *measurement* by the channel's delay `d_c` instead
-//! of delaying the prediction (the same sum of squares for band-limited signals: the delay
-//! is an all-pass on either side), so that the many evaluations at one set of delays (every
-//! Jacobian column of a physical parameter) share one delayed measurement, cached per
-//! channel and delay, and no engine run is followed by an FFT. The reported errors
-//! ([`Objective::errors_of_frames`]) delay the prediction, as `compare` does.
 
-use crate::lm::Residuals;
 use super::params::ParamMap;
-use crate::measurement::recording::{Channel, Mask, Recording};
 use crate::compare::{align, fft, ratio_db};
 use crate::engine::{EngineError, Frame, Output, Processor, ProcessorConfig};
+use crate::lm::Residuals;
+use crate::measurement::recording::{Channel, Mask, Recording};
 use crate::model::Speaker;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// The noise floor (dB re the channel's RMS) at which a channel's residual weighs as its
 /// normalised RMS error; a channel without silences to measure its floor is taken to be here.
@@ -29,6 +22,36 @@ pub const REFERENCE_FLOOR_DB: f64 = -70.0;
 
 /// Relative floor for positive curves inside the covered range.
 pub const MIN_RELATIVE_CURVE: f64 = 0.05;
+
+/// A processor for `s` with `outputs` on and `st` applied at once (no ramps).
+fn prepared(
+    s: &Speaker,
+    cfg: &ProcessorConfig,
+    st: crate::model::Strengths,
+    outputs: &[Output],
+) -> Result<Processor, EngineError> {
+    let mut p = Processor::new(s, cfg)?;
+    p.set_outputs(outputs);
+    p.set_strengths(st);
+    p.snap_controls();
+    Ok(p)
+}
+
+/// Renders `volts` through `p`, giving up as soon as the engine reports a divergence (an
+/// unphysical trial step of the optimiser): the result is then all-NaN frames, which the
+/// objective scores as a bad step.
+fn render_or_nan(p: &mut Processor, volts: &[f32]) -> Vec<Frame> {
+    crate::engine::render_until(p, volts, |p| p.meters().divergence_count() > 0).unwrap_or_else(
+        || {
+            let bad = Frame {
+                current: f64::NAN,
+                displacement: f64::NAN,
+                ..Frame::default()
+            };
+            vec![bad; volts.len()]
+        },
+    )
+}
 
 /// Like [`render_offline`], but gives up as soon as the engine reports a
 /// divergence (an unphysical trial step of the optimiser): the result is
@@ -40,23 +63,15 @@ pub fn render_checked(
     volts: &[f32],
     outputs: &[Output],
 ) -> Result<Vec<Frame>, EngineError> {
-    let mut p = Processor::new(s, cfg)?;
-    p.set_outputs(outputs);
-    p.set_strengths(st);
-    p.snap_controls();
-    let n = volts.len();
-    Ok(
-        crate::engine::render_until(&mut p, volts, |p| p.meters().divergence_count() > 0)
-            .unwrap_or_else(|| {
-                let bad = Frame {
-                    current: f64::NAN,
-                    displacement: f64::NAN,
-                    ..Frame::default()
-                };
-                vec![bad; n]
-            }),
-    )
+    Ok(render_or_nan(&mut prepared(s, cfg, st, outputs)?, volts))
 }
+
+/// A trial model of the optimiser whose stability needs more than this many times the
+/// internal rate of the first model it evaluated (the start of its run) is a bad step, not a
+/// render: `Oversampling::Auto` raises the rate with the model's fastest eigenvalue (up to
+/// 256×), so a wild step (an inductance near zero, a creep branch at megahertz) would cost a
+/// hundred ordinary renders, and one such step made a diagnosis of P4 take minutes.
+pub const MAX_TRIAL_FACTOR_GROWTH: usize = 4;
 
 /// Per-channel errors (dB) and gains.
 pub type ErrorsAndGains = (Vec<(Channel, f64)>, Vec<f64>);
@@ -92,13 +107,10 @@ pub struct Objective<'a> {
     pub delay_params: bool,
     weights: Vec<f64>,
     last: Mutex<Option<LastRun>>,
-    /// Per channel: the measurement advanced by recently used delays (samples), newest last.
-    advanced: Mutex<Vec<Vec<(f64, Arc<Vec<f64>>)>>>,
+    /// Largest oversampling factor a trial may need: [`MAX_TRIAL_FACTOR_GROWTH`] × the factor
+    /// of the first model [`Objective::raw`] simulated.
+    trial_factor_limit: OnceLock<usize>,
 }
-
-/// Delayed measurements kept per channel: the current delays and the trial delays of a
-/// Jacobian's delay columns or a step (each channel's delay varies in one column).
-const ADVANCED_CACHE: usize = 3;
 
 impl<'a> Objective<'a> {
     /// A new objective; delays start at zero (see [`Objective::estimate_delays`]).
@@ -147,12 +159,7 @@ impl<'a> Objective<'a> {
             delay_params: false,
             weights,
             last: Mutex::new(None),
-            advanced: Mutex::new(
-                rec.channels
-                    .iter()
-                    .map(|(_, m)| vec![(0.0, Arc::new(m.clone()))])
-                    .collect(),
-            ),
+            trial_factor_limit: OnceLock::new(),
         }
     }
 
@@ -167,6 +174,23 @@ impl<'a> Objective<'a> {
         let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| c.output()).collect();
         let s = self.rec.speaker_at_setup(s);
         render_checked(&s, &self.config, self.map.strengths, &self.volts, &outputs)
+    }
+
+    /// [`Objective::simulate_speaker`] for a trial of the optimiser: `None` when the model
+    /// cannot be built or needs more than the trial factor limit
+    /// ([`MAX_TRIAL_FACTOR_GROWTH`]).
+    fn simulate_trial(&self, s: &Speaker) -> Option<Vec<Frame>> {
+        let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| c.output()).collect();
+        let s = self.rec.speaker_at_setup(s);
+        let mut p = prepared(&s, &self.config, self.map.strengths, &outputs).ok()?;
+        let factor = p.oversampling_factor() as usize;
+        let limit = *self
+            .trial_factor_limit
+            .get_or_init(|| factor * MAX_TRIAL_FACTOR_GROWTH);
+        if factor > limit {
+            return None;
+        }
+        Some(render_or_nan(&mut p, &self.volts))
     }
 
     /// Number of physical parameters.
@@ -196,7 +220,7 @@ impl<'a> Objective<'a> {
         if self.penalty(&s) > 0.0 {
             return None;
         }
-        let frames = self.simulate_speaker(&s).ok()?;
+        let frames = self.simulate_trial(&s)?;
         if !frames
             .iter()
             .all(|f| f.current.is_finite() && f.displacement.is_finite())
@@ -297,48 +321,14 @@ impl<'a> Objective<'a> {
         Ok(())
     }
 
-    /// Measured channel `k` advanced by `delay_samples` (`m[n + d]`, [`fft::delayed`] by −d),
-    /// from the cache when it was made for this delay; `None` for a channel it does not have.
-    fn measured_advanced(&self, k: usize, delay_samples: f64) -> Option<Arc<Vec<f64>>> {
-        let d = if delay_samples.abs() > 1e-12 {
-            delay_samples
-        } else {
-            0.0
-        };
-        if let Some(hit) = self
-            .advanced
-            .lock()
-            .ok()?
-            .get(k)?
-            .iter()
-            .find(|(key, _)| *key == d)
-        {
-            return Some(hit.1.clone());
-        }
-        let made = Arc::new(fft::delayed(&self.rec.channels.get(k)?.1, -d));
-        if let Some(entries) = self.advanced.lock().ok()?.get_mut(k) {
-            // The undelayed measurement (first) stays; the oldest delayed one goes.
-            if entries.len() > ADVANCED_CACHE {
-                entries.remove(1);
-            }
-            entries.push((d, made.clone()));
-        }
-        Some(made)
-    }
-
     /// Least-squares gain of each channel on the mask (1 when gains are not estimated).
     pub fn gains(&self, predicted: &[Vec<f64>]) -> Vec<f64> {
-        let measured: Vec<&[f64]> = self.rec.channels.iter().map(|(_, m)| &m[..]).collect();
-        self.gains_against(&measured, predicted)
-    }
-
-    /// [`Objective::gains`] against given `measured` channels (in `rec.channels` order).
-    fn gains_against(&self, measured: &[&[f64]], predicted: &[Vec<f64>]) -> Vec<f64> {
-        measured
+        self.rec
+            .channels
             .iter()
             .zip(predicted)
             .enumerate()
-            .map(|(k, (m, p))| {
+            .map(|(k, ((_, m), p))| {
                 if !self.estimate_gain
                     || Some(k) == self.reference_channel
                     || self.pressure_scaled_by_sd(k)
@@ -431,16 +421,13 @@ impl Residuals for Objective<'_> {
         let mut out = Vec::with_capacity(self.residual_len());
         match self.raw(phys) {
             Some(raw) => {
-                let measured: Vec<Arc<Vec<f64>>> = delays
+                let pred = self.delay_all(&raw, &delays);
+                let gains = self.gains(&pred);
+                for (((_, m), p), (g, w)) in self
+                    .rec
+                    .channels
                     .iter()
-                    .enumerate()
-                    .map(|(k, &d)| self.measured_advanced(k, d))
-                    .collect::<Option<_>>()?;
-                let measured: Vec<&[f64]> = measured.iter().map(|m| &m[..]).collect();
-                let gains = self.gains_against(&measured, &raw);
-                for ((m, p), (g, w)) in measured
-                    .iter()
-                    .zip(raw.iter())
+                    .zip(&pred)
                     .zip(gains.iter().zip(&self.weights))
                 {
                     out.extend(self.mask.indices.iter().map(|&i| w * (m[i] - g * p[i])));
