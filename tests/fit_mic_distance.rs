@@ -16,7 +16,6 @@ use std::process::Command;
 use voicecoil::compare::run::compare_recording;
 use voicecoil::compare::CompareOptions;
 use voicecoil::engine::{render_offline, Oversampling};
-use voicecoil::fit;
 use voicecoil::measurement::recording::{Channel, MicDistanceSource, Recording};
 use voicecoil::measurement::{bundle_from_frames, Bundle};
 use voicecoil::model::{Speaker, Strengths, SPEED_OF_SOUND_M_S};

@@ -44,6 +44,24 @@ pub fn inverse(spec: &[Complex64], n_fft: usize) -> Vec<f64> {
     out
 }
 
+/// The smallest `2^a·3^b ≥ n`: a length rustfft transforms about as fast per sample as a
+/// power of two, at up to 25 % less padding than the next power of two (a 6 s recording at
+/// 48 kHz: 294,912 instead of 524,288), for transforms whose bin spacing does not matter.
+pub fn smooth_len(n: usize) -> usize {
+    let n = n.max(2);
+    let mut best = n.next_power_of_two();
+    let mut three = 1usize;
+    while three < best {
+        let mut m = three;
+        while m < n {
+            m *= 2;
+        }
+        best = best.min(m);
+        three *= 3;
+    }
+    best
+}
+
 /// A good FFT length for linear (non-circular) operations on `n` samples
 /// with up to `pad` extra samples: the next power of two of `n + pad`.
 pub fn padded_len(n: usize, pad: usize) -> usize {
@@ -58,7 +76,7 @@ pub fn delayed(x: &[f64], delay_samples: f64) -> Vec<f64> {
         return x.to_vec();
     }
     let pad = delay_samples.abs().ceil() as usize + 64;
-    let n_fft = padded_len(x.len(), 2 * pad);
+    let n_fft = smooth_len(x.len() + 2 * pad);
     // Centre the signal in the padded buffer so both signs of shift fit.
     let mut buf = vec![0.0; n_fft];
     buf[pad..pad + x.len()].copy_from_slice(x);
@@ -82,6 +100,33 @@ pub fn delayed(x: &[f64], delay_samples: f64) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn smooth_lengths_are_the_smallest_of_the_form() {
+        for n in [2usize, 3, 5, 7, 100, 1000, 288_128, 1 << 20] {
+            let m = smooth_len(n);
+            let mut r = m;
+            while r % 2 == 0 {
+                r /= 2;
+            }
+            while r % 3 == 0 {
+                r /= 3;
+            }
+            assert!(m >= n && r == 1, "{n} → {m}");
+            // No 2^a·3^b lies in [n, m).
+            assert!((n..m).all(|k| {
+                let mut r = k;
+                while r % 2 == 0 {
+                    r /= 2;
+                }
+                while r % 3 == 0 {
+                    r /= 3;
+                }
+                r != 1
+            }));
+        }
+        assert_eq!(smooth_len(288_128), 294_912);
+    }
 
     #[test]
     fn round_trip() {

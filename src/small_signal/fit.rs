@@ -10,7 +10,7 @@
 //!
 //! # Parameters and bounds
 //! Every parameter is fitted as `value = start·e^p`, so it stays positive, with `p` clamped to
-//! `±ln 20` around the start (creep λ: 1e-4 … 0.5). The optimiser is `fit::lm::minimize`
+//! `±ln 20` around the start (creep λ: 1e-4 … 0.5). The optimiser is `crate::lm::minimize`
 //! (levenberg-marquardt 0.15, MINPACK lmder with finite-difference Jacobians). Standard
 //! errors `σ_p` are relative errors of the values.
 //!
