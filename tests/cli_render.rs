@@ -176,3 +176,32 @@ fn coil_shift_on_the_command_line_changes_the_dc_displacement() {
         "DC {original:.4} -> {shifted:.4}"
     );
 }
+
+#[test]
+fn every_effects_option_lists_every_effect_key() {
+    // The help is made from `Effect::ALL` (issue 17: `le_i` was missing from it).
+    for cmd in ["render", "sweep", "compare", "fit", "diagnose"] {
+        let out = voicecoil(&[cmd, "--help"]);
+        assert!(out.status.success(), "{cmd} --help failed");
+        let help = String::from_utf8_lossy(&out.stdout);
+        let line = help
+            .split("--effects")
+            .nth(1)
+            .unwrap_or_else(|| panic!("{cmd} has no --effects"));
+        // Its own help only: up to the next option's line.
+        let line: String = line
+            .lines()
+            .enumerate()
+            .take_while(|(k, l)| *k == 0 || !l.trim_start().starts_with('-'))
+            .map(|(_, l)| l)
+            .collect::<Vec<_>>()
+            .join(" ");
+        for e in voicecoil::model::Effect::ALL {
+            assert!(
+                line.contains(&format!(" {}", e.key())),
+                "{cmd} --effects help lacks `{}`",
+                e.key()
+            );
+        }
+    }
+}

@@ -23,7 +23,7 @@ use super::snap::{self, SnapError};
 use super::spectrum::Spectrum;
 use super::steady::{self, SteadyConfig, ThermalMode};
 use crate::engine::{EngineError, Frame};
-use crate::model::{Effect, Enclosure, Speaker, Strengths};
+use crate::model::{Effect, Speaker, Strengths};
 
 /// One stimulus point before snapping.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -87,24 +87,11 @@ impl EffectSet {
     }
 }
 
-/// Whether `effect` changes anything for `speaker` (a non-constant curve, an enclosure, …).
+/// Whether `effect` changes anything for `speaker` ([`Speaker::has_effect_data`]; heating
+/// only when the run simulates it).
 pub fn effect_is_active(speaker: &Speaker, effect: Effect, thermal: ThermalMode) -> bool {
-    match effect {
-        Effect::Bl => !speaker.bl.is_constant() || speaker.coil_shift_m != 0.0,
-        Effect::Kms => !speaker.kms.is_constant(),
-        Effect::Le => !speaker.le.is_constant(),
-        Effect::L2 => speaker.has_l2r2() && !speaker.l2.is_constant(),
-        Effect::R2 => speaker.has_l2r2() && !speaker.r2.is_constant(),
-        Effect::FluxModulation => !(speaker.bf.is_constant() && speaker.bf.rest() == 0.0),
-        Effect::Reluctance => {
-            !speaker.le.is_constant() || (speaker.has_l2r2() && !speaker.l2.is_constant())
-        }
-        Effect::BoxCompression => !matches!(speaker.enclosure, Enclosure::InfiniteBaffle),
-        Effect::Doppler => true,
-        Effect::Heating => thermal == ThermalMode::Simulated,
-        Effect::Creep => speaker.creep.is_some(),
-        Effect::LeCurrent => !speaker.le_i.is_constant(),
-    }
+    speaker.has_effect_data(effect)
+        && (effect != Effect::Heating || thermal == ThermalMode::Simulated)
 }
 
 /// The paper's separation: all effects, the linear model, and each active effect alone.

@@ -2,7 +2,17 @@
 
 use clap::Args;
 use std::path::PathBuf;
-use voicecoil::model::{Enclosure, Speaker, Strengths};
+use voicecoil::model::{Effect, Enclosure, Speaker, Strengths};
+
+/// The help of every `--effects` option, with the keys of [`Effect::ALL`] (so a new effect
+/// cannot be missing from it).
+pub fn effects_help() -> String {
+    let keys: Vec<&str> = Effect::ALL.iter().map(|e| e.key()).collect();
+    format!(
+        "Effects switched on: `all`, `none` or a list such as `bl,kms,le` (keys: {})",
+        keys.join(" ")
+    )
+}
 
 /// The speaker and the changes a user may apply to it on the command line.
 #[derive(Args, Debug, Clone)]
@@ -10,9 +20,9 @@ pub struct SpeakerArgs {
     /// Preset file (TOML), e.g. presets/driver-a.toml.
     #[arg(long)]
     pub preset: PathBuf,
-    /// Effects switched on: `all`, `none`, or a list such as `bl,kms,le`
-    /// (keys: bl kms le l2 r2 bf reluctance box doppler thermal creep).
-    #[arg(long, default_value = "all")]
+    /// Effects switched on: `all`, `none`, or a list such as `bl,kms,le` (the keys: see
+    /// [`effects_help`]).
+    #[arg(long, default_value = "all", help = effects_help())]
     pub effects: String,
     /// Effects switched off (applied after --effects), e.g. `doppler,thermal`.
     #[arg(long, default_value = "")]

@@ -20,8 +20,8 @@ pub struct ModelArgs {
     /// (`reference-speaker-model/1`, e.g. shared/data/hidden/P1/start_model.json).
     #[arg(long)]
     pub model: PathBuf,
-    /// Effects switched on: `all`, `none` or a list (bl kms le l2 r2 bf reluctance box doppler thermal creep).
-    #[arg(long, default_value = "all")]
+    /// Effects switched on (see [`super::common::effects_help`]).
+    #[arg(long, default_value = "all", help = super::common::effects_help())]
     pub effects: String,
     /// Effects switched off (after --effects), e.g. `doppler`.
     #[arg(long, default_value = "")]

@@ -44,12 +44,24 @@ pub struct DistortionComparison {
     pub median_error_db: Vec<(String, String, f64, usize)>,
 }
 
+/// Samples between exact re-anchorings of [`rect_amp`]'s rotating phasor (its rounding
+/// grows ~1e-16 per rotation: ≤ 1e-13 here).
+const PHASOR_ANCHOR: usize = 1024;
+
+/// Amplitude of the component at `f` (Hz) of `x` (rectangular window, one DFT bin): the
+/// phasor `e^{−iωn}` by rotation, one complex product per sample instead of a sine and a
+/// cosine, re-anchored on the exact value every [`PHASOR_ANCHOR`] samples.
 fn rect_amp(x: &[f64], fs: f64, f: f64) -> f64 {
     let (mut re, mut im) = (0.0, 0.0);
     let w = 2.0 * PI * f / fs;
-    for (i, v) in x.iter().enumerate() {
-        re += v * (w * i as f64).cos();
-        im -= v * (w * i as f64).sin();
+    let (dsin, dcos) = w.sin_cos();
+    for (k, chunk) in x.chunks(PHASOR_ANCHOR).enumerate() {
+        let (mut sin, mut cos) = (w * (k * PHASOR_ANCHOR) as f64).sin_cos();
+        for v in chunk {
+            re += v * cos;
+            im -= v * sin;
+            (sin, cos) = (sin * dcos + cos * dsin, cos * dcos - sin * dsin);
+        }
     }
     2.0 * (re * re + im * im).sqrt() / x.len() as f64
 }
@@ -529,4 +541,35 @@ pub fn html_body(r: &DistortionComparison) -> String {
         &rows,
     ));
     b
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_rotating_phasor_equals_the_direct_dft_bin() {
+        // A tone of 0.7 at bin 37 plus one of 0.01 at bin 111 of a 9,600-sample block (nine
+        // re-anchorings), read at both and at an empty bin: the direct sum as the oracle.
+        let (fs, n) = (48_000.0, 9_600);
+        let x: Vec<f64> = (0..n)
+            .map(|i| {
+                let t = i as f64 / fs;
+                0.7 * (2.0 * PI * 185.0 * t + 0.3).sin() + 0.01 * (2.0 * PI * 555.0 * t).cos()
+            })
+            .collect();
+        let direct = |f: f64| {
+            let w = 2.0 * PI * f / fs;
+            let (re, im) = x.iter().enumerate().fold((0.0, 0.0), |(re, im), (i, v)| {
+                (re + v * (w * i as f64).cos(), im - v * (w * i as f64).sin())
+            });
+            2.0 * (re * re + im * im).sqrt() / n as f64
+        };
+        for f in [185.0, 555.0, 370.0] {
+            let (a, b) = (rect_amp(&x, fs, f), direct(f));
+            assert!((a - b).abs() < 1e-12, "{f} Hz: {a} vs {b}");
+        }
+        assert!((rect_amp(&x, fs, 185.0) - 0.7).abs() < 1e-9);
+        assert!((rect_amp(&x, fs, 555.0) - 0.01).abs() < 1e-9);
+    }
 }

@@ -192,10 +192,7 @@ pub fn candidate_list(
         let applicable = match e {
             Effect::L2 | Effect::R2 => s.has_l2r2(),
             Effect::Doppler => has(Channel::Pressure),
-            Effect::BoxCompression => {
-                !matches!(s.enclosure, crate::model::Enclosure::InfiniteBaffle)
-            }
-            Effect::Reluctance => !s.le.is_constant() || (s.has_l2r2() && !s.l2.is_constant()),
+            Effect::BoxCompression | Effect::Reluctance => s.has_effect_data(e),
             Effect::LeCurrent => has(Channel::Current),
             _ => true,
         };

@@ -67,8 +67,6 @@ pub struct FitOptions {
     /// Largest nuisance delay, samples: a fraction of a sample unless the set-up states a
     /// latency (a larger delay would absorb model error, issue 11).
     pub max_delay_samples: f64,
-    /// Samples skipped at the start (start transient of the simulation), s.
-    pub skip_s: f64,
     /// Engine oversampling of the result: the reported errors are computed with it, and the
     /// iterations use it unless the iteration configuration is accurate enough.
     pub oversampling: Oversampling,
@@ -97,7 +95,6 @@ impl Default for FitOptions {
             gain_tolerance: 0.01,
             estimate_delay: true,
             max_delay_samples: 0.5,
-            skip_s: 0.0,
             oversampling: Oversampling::Auto,
             iteration_oversampling: Oversampling::Factor(1),
             linear_jacobians: 6,

@@ -484,26 +484,12 @@ impl ParamMap {
     }
 }
 
-/// Which effects a model has (curves non-constant, creep present, heating on, switches on).
+/// Which effects a model has: switched on, with what they act on
+/// ([`Speaker::has_effect_data`]).
 pub fn present_effects(s: &Speaker, st: &Strengths) -> Vec<Effect> {
     Effect::ALL
         .into_iter()
-        .filter(|e| st.get(*e) > 0.0)
-        .filter(|e| match e {
-            Effect::Bl => !s.bl.is_constant(),
-            Effect::Kms => !s.kms.is_constant(),
-            Effect::Le => !s.le.is_constant(),
-            Effect::L2 => s.has_l2r2() && !s.l2.is_constant(),
-            Effect::R2 => s.has_l2r2() && !s.r2.is_constant(),
-            Effect::FluxModulation => {
-                let (a, b) = s.bf.min_max_in_range();
-                a != 0.0 || b != 0.0
-            }
-            Effect::Heating => s.thermal.alpha_per_k > 0.0,
-            Effect::Creep => s.creep.as_ref().is_some_and(|c| !c.elements.is_empty()),
-            Effect::LeCurrent => !s.le_i.is_constant(),
-            Effect::Reluctance | Effect::Doppler | Effect::BoxCompression => true,
-        })
+        .filter(|e| st.get(*e) > 0.0 && s.has_effect_data(*e))
         .collect()
 }
 

@@ -317,6 +317,35 @@ impl Speaker {
         self.l2.rest() > 0.0
     }
 
+    /// Whether the model has what `effect` acts on, so that switching it on changes the
+    /// simulation: a curve that varies (Bl, Kms, Le; L2 and R2 with the branch present; Le(i)),
+    /// a flux-modulation curve not zero over its range, an inductance that varies with x
+    /// (reluctance force), an enclosure (box compression), a creep branch, a temperature
+    /// coefficient of Re (heating); Doppler always. The one answer for the fitter, the
+    /// analysis's separation and the diagnosis's candidates.
+    pub fn has_effect_data(&self, effect: super::Effect) -> bool {
+        use super::Effect;
+        match effect {
+            Effect::Bl => !self.bl.is_constant(),
+            Effect::Kms => !self.kms.is_constant(),
+            Effect::Le => !self.le.is_constant(),
+            Effect::L2 => self.has_l2r2() && !self.l2.is_constant(),
+            Effect::R2 => self.has_l2r2() && !self.r2.is_constant(),
+            Effect::FluxModulation => {
+                let (lo, hi) = self.bf.min_max_in_range();
+                lo != 0.0 || hi != 0.0
+            }
+            Effect::Reluctance => {
+                !self.le.is_constant() || (self.has_l2r2() && !self.l2.is_constant())
+            }
+            Effect::BoxCompression => !matches!(self.enclosure, Enclosure::InfiniteBaffle),
+            Effect::Doppler => true,
+            Effect::Heating => self.thermal.alpha_per_k > 0.0,
+            Effect::Creep => self.creep.as_ref().is_some_and(|c| !c.elements.is_empty()),
+            Effect::LeCurrent => !self.le_i.is_constant(),
+        }
+    }
+
     /// Resonance frequency of the driver at rest in free air, `1/(2π√(Mms/Kms(0)))` (Hz).
     pub fn fs_hz(&self) -> f64 {
         (self.kms.rest() / self.mms_kg).sqrt() / (2.0 * std::f64::consts::PI)

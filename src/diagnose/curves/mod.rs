@@ -28,10 +28,11 @@ pub mod score;
 
 use crate::compare::distortion::SteadyPlan;
 use crate::compare::distortion_csv::{DistortionCurves, DistortionPoint};
-use crate::engine::EngineError;
+use crate::engine::{EngineError, ProcessorConfig};
+use crate::fit::objective::MAX_TRIAL_FACTOR_GROWTH;
 use crate::fit::params::{self, Param, ParamMap};
 use crate::lm::{self, LmOptions};
-use crate::model::{Effect, Enclosure, Speaker, Strengths};
+use crate::model::{Effect, Speaker, Strengths};
 use data::{CurveSet, FrequencyGrid, TestKind};
 use rayon::prelude::*;
 use score::{ErrorStats, Excitation, Prediction, SlopeLimits, SlopeTest, Target, BANDS};
@@ -287,8 +288,7 @@ pub fn candidate_list(s: &Speaker, st: &Strengths, two_tone: bool) -> Vec<(Effec
         let applicable = match e {
             Effect::L2 | Effect::R2 => s.has_l2r2(),
             Effect::Doppler => two_tone,
-            Effect::BoxCompression => !matches!(s.enclosure, Enclosure::InfiniteBaffle),
-            Effect::Reluctance => !s.le.is_constant() || (s.has_l2r2() && !s.l2.is_constant()),
+            Effect::BoxCompression | Effect::Reluctance => s.has_effect_data(e),
             Effect::Heating => false,
             _ => true,
         };
@@ -402,9 +402,24 @@ impl Problem<'_> {
         if ps_start.is_empty() {
             return Some((Vec::new(), 0));
         }
+        // A trial that needs far more than the start's internal rate is a bad step, not a
+        // simulation (as in the time-domain fit: `fit::objective::MAX_TRIAL_FACTOR_GROWTH`).
+        let cfg = ProcessorConfig {
+            oversampling: self.opts.plan.oversampling,
+            ..ProcessorConfig::new(self.opts.sample_rate_hz)
+        };
+        let factor = |s: &Speaker| {
+            crate::engine::Processor::new(s, &cfg)
+                .ok()
+                .map(|p| p.oversampling_factor() as usize)
+        };
+        let limit = factor(&map.speaker(ps_start))? * MAX_TRIAL_FACTOR_GROWTH;
         let residual = |v: &[f64]| -> Option<Vec<f64>> {
             let s = map.speaker(v);
             if self.unusable(&s, map.min_relative(&s)).is_some() {
+                return None;
+            }
+            if factor(&s).is_none_or(|f| f > limit) {
                 return None;
             }
             self.errors(&s, map.strengths, part)
