@@ -352,7 +352,7 @@ fn a_trial_that_needs_a_far_higher_rate_is_a_bad_step_not_a_render() {
     // `Oversampling::Auto` would render it at 16× (at 10⁴, 256×: minutes for a diagnosis). The objective scores it as a bad step instead: the
     // same residual as an unphysical model.
     use voicecoil::engine::{Oversampling, ProcessorConfig};
-    use voicecoil::fit::objective::{Objective, MAX_TRIAL_FACTOR_GROWTH};
+    use voicecoil::fit::objective::{required_factor, Objective, MAX_TRIAL_FACTOR_GROWTH};
     use voicecoil::fit::params::{CurveId, Param, ParamMap};
     use voicecoil::fit::{self, FitOptions};
     use voicecoil::lm::Residuals;
@@ -371,14 +371,10 @@ fn a_trial_that_needs_a_far_higher_rate_is_a_bad_step_not_a_render() {
     let obj = Objective::new(&map, &rec, &mask, cfg, &FitOptions::default());
     let at_start = obj.residuals(&[0.0, 0.0]).unwrap();
     // The stiff trial needs far more than the allowed growth of the start's internal rate.
-    let start_factor = voicecoil::engine::Processor::new(&rec.speaker_at_setup(&truth), &cfg)
-        .unwrap()
-        .oversampling_factor() as usize;
+    let start_factor = required_factor(&rec.speaker_at_setup(&truth), &cfg).unwrap();
     let wild_v = [30.0, 0.0];
     let stiff = map.speaker(&wild_v);
-    let needed = voicecoil::engine::Processor::new(&rec.speaker_at_setup(&stiff), &cfg)
-        .unwrap()
-        .oversampling_factor() as usize;
+    let needed = required_factor(&rec.speaker_at_setup(&stiff), &cfg).unwrap();
     assert!(
         needed > MAX_TRIAL_FACTOR_GROWTH * start_factor,
         "the stiff trial needs {needed}×, the start {start_factor}×: no test"

@@ -73,6 +73,14 @@ pub fn render_checked(
 /// hundred ordinary renders, and one such step made a diagnosis of P4 take minutes.
 pub const MAX_TRIAL_FACTOR_GROWTH: usize = 4;
 
+/// The oversampling factor the engine would run `s` at under `cfg` (`None`: it refuses the
+/// model), the quantity [`MAX_TRIAL_FACTOR_GROWTH`] bounds. Allocates (builds a processor).
+pub fn required_factor(s: &Speaker, cfg: &ProcessorConfig) -> Option<usize> {
+    Processor::new(s, cfg)
+        .ok()
+        .map(|p| p.oversampling_factor() as usize)
+}
+
 /// Per-channel errors (dB) and gains.
 pub type ErrorsAndGains = (Vec<(Channel, f64)>, Vec<f64>);
 

@@ -29,7 +29,7 @@ pub mod score;
 use crate::compare::distortion::SteadyPlan;
 use crate::compare::distortion_csv::{DistortionCurves, DistortionPoint};
 use crate::engine::{EngineError, ProcessorConfig};
-use crate::fit::objective::MAX_TRIAL_FACTOR_GROWTH;
+use crate::fit::objective::{required_factor, MAX_TRIAL_FACTOR_GROWTH};
 use crate::fit::params::{self, Param, ParamMap};
 use crate::lm::{self, LmOptions};
 use crate::model::{Effect, Speaker, Strengths};
@@ -408,11 +408,7 @@ impl Problem<'_> {
             oversampling: self.opts.plan.oversampling,
             ..ProcessorConfig::new(self.opts.sample_rate_hz)
         };
-        let factor = |s: &Speaker| {
-            crate::engine::Processor::new(s, &cfg)
-                .ok()
-                .map(|p| p.oversampling_factor() as usize)
-        };
+        let factor = |s: &Speaker| required_factor(s, &cfg);
         let limit = factor(&map.speaker(ps_start))? * MAX_TRIAL_FACTOR_GROWTH;
         let residual = |v: &[f64]| -> Option<Vec<f64>> {
             let s = map.speaker(v);
