@@ -6,7 +6,8 @@
 //! - strength 0 equals the effect switched off (the curve replaced by its rest value);
 //! - switching an effect while audio runs makes no click;
 //! - the meters agree with the rendered signals;
-//! - a stereo pair stepping as two lanes (`process_pair`) equals two processors bit for bit.
+//! - a stereo pair stepping as two lanes (`process_pair`) equals two processors bit for bit;
+//! - a fresh copy of a processor that has run renders as a new one, with meters of its own.
 
 mod common;
 use common::{mean, preset, rms};
@@ -179,6 +180,36 @@ fn reset_returns_to_the_same_output() {
     p.reset();
     p.process(&input, &mut b);
     assert_eq!(a, b);
+}
+
+#[test]
+fn a_fresh_copy_renders_as_a_new_processor_and_meters_apart() {
+    // The oracle is `Processor::new` with the same controls: a copy taken from a processor
+    // that has run (state moved, a divergence limit set) must start from rest like it.
+    let spk = preset("driver-a");
+    let input = sine(5000, 70.0, 15.0);
+    let run = |p: &mut Processor| {
+        let mut out = vec![Frame::default(); input.len()];
+        p.process(&input, &mut out);
+        out
+    };
+    let mut used = Processor::new(&spk, &ProcessorConfig::new(FS)).unwrap();
+    used.set_strength(Effect::Kms, 0.4);
+    used.set_divergence_limit(Some(1));
+    run(&mut used);
+    let before = used.meters().peak_excursion_m();
+    let mut new = Processor::new(&spk, &ProcessorConfig::new(FS)).unwrap();
+    new.set_strength(Effect::Kms, 0.4);
+    new.snap_controls();
+    let mut copy = used.fresh_copy();
+    assert_eq!(run(&mut copy), run(&mut new));
+    assert!(copy.meters().peak_excursion_m() > 0.0);
+    assert_eq!(
+        used.meters().peak_excursion_m(),
+        before,
+        "the copy wrote to the original's meters"
+    );
+    assert!(!std::sync::Arc::ptr_eq(&copy.meters(), &used.meters()));
 }
 
 #[test]

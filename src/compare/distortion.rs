@@ -9,7 +9,9 @@
 
 use super::distortion_csv::{interpolate_log_f, DistortionCurves};
 use super::report::{html_table, svg_plot, Axes, Series};
-use crate::engine::{render_checked, EngineError, Output, Oversampling, ProcessorConfig};
+use crate::engine::{
+    render_checked, EngineError, Output, Oversampling, Processor, ProcessorConfig,
+};
 use crate::model::{Speaker, Strengths};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -44,24 +46,53 @@ pub struct DistortionComparison {
     pub median_error_db: Vec<(String, String, f64, usize)>,
 }
 
-/// Samples between exact re-anchorings of [`rect_amp`]'s rotating phasor (its rounding
-/// grows ~1e-16 per rotation: ≤ 1e-13 here).
+/// Samples between exact re-anchorings of [`Rotation`] (its rounding grows ~1e-16 per
+/// rotation: ≤ 1e-12 here, far below the f32 of a drive and the dB of a component).
 const PHASOR_ANCHOR: usize = 1024;
 
-/// Amplitude of the component at `f` (Hz) of `x` (rectangular window, one DFT bin): the
-/// phasor `e^{−iωn}` by rotation, one complex product per sample instead of a sine and a
-/// cosine, re-anchored on the exact value every [`PHASOR_ANCHOR`] samples.
+/// `(sin ωn, cos ωn)` for n = 0, 1, 2, …: a rotating phasor, one complex product per sample
+/// instead of a sine and a cosine, re-anchored on the exact value every [`PHASOR_ANCHOR`]
+/// samples.
+struct Rotation {
+    w: f64,
+    step: (f64, f64),
+    now: (f64, f64),
+    n: usize,
+}
+
+impl Rotation {
+    fn new(w: f64) -> Self {
+        Self {
+            w,
+            step: w.sin_cos(),
+            now: (0.0, 1.0),
+            n: 0,
+        }
+    }
+}
+
+impl Iterator for Rotation {
+    type Item = (f64, f64);
+    #[inline]
+    fn next(&mut self) -> Option<(f64, f64)> {
+        if self.n % PHASOR_ANCHOR == 0 {
+            self.now = (self.w * self.n as f64).sin_cos();
+        }
+        let out = self.now;
+        let ((sin, cos), (ds, dc)) = (self.now, self.step);
+        self.now = (sin * dc + cos * ds, cos * dc - sin * ds);
+        self.n += 1;
+        Some(out)
+    }
+}
+
+/// Amplitude of the component at `f` (Hz) of `x` (rectangular window, one DFT bin), the
+/// phasor `e^{−iωn}` by [`Rotation`].
 fn rect_amp(x: &[f64], fs: f64, f: f64) -> f64 {
     let (mut re, mut im) = (0.0, 0.0);
-    let w = 2.0 * PI * f / fs;
-    let (dsin, dcos) = w.sin_cos();
-    for (k, chunk) in x.chunks(PHASOR_ANCHOR).enumerate() {
-        let (mut sin, mut cos) = (w * (k * PHASOR_ANCHOR) as f64).sin_cos();
-        for v in chunk {
-            re += v * cos;
-            im -= v * sin;
-            (sin, cos) = (sin * dcos + cos * dsin, cos * dcos - sin * dsin);
-        }
+    for (v, (sin, cos)) in x.iter().zip(Rotation::new(2.0 * PI * f / fs)) {
+        re += v * cos;
+        im -= v * sin;
     }
     2.0 * (re * re + im * im).sqrt() / x.len() as f64
 }
@@ -138,37 +169,55 @@ struct Steady {
     peaks: SteadyPeaks,
 }
 
-fn steady_block(
-    spk: &Speaker,
-    st: Strengths,
-    volts: &[f64],
-    fs: f64,
-    block: usize,
-    plan: &SteadyPlan,
-    tone_hz: f64,
-) -> Result<Steady, EngineError> {
-    let cfg = ProcessorConfig {
-        oversampling: plan.oversampling,
-        ..ProcessorConfig::new(fs)
-    };
-    let v32: Vec<f32> = volts.iter().map(|v| *v as f32).collect();
-    let mut p = crate::engine::Processor::new(spk, &cfg)?;
-    p.set_outputs(&[Output::Pressure, Output::Displacement, Output::Current]);
-    p.set_strengths(st);
-    p.snap_controls();
-    let frames = render_checked(&mut p, &v32)?;
-    let tail = &frames[frames.len() - block..];
-    let x: Vec<f64> = tail.iter().map(|f| f.displacement).collect();
-    let peaks = SteadyPeaks {
-        x_min_m: x.iter().cloned().fold(0.0, f64::min),
-        x_max_m: x.iter().cloned().fold(0.0, f64::max),
-        i_peak_a: tail.iter().fold(0.0f64, |m, f| m.max(f.current.abs())),
-        x_tone_m: rect_amp(&x, fs, tone_hz),
-    };
-    Ok(Steady {
-        p: tail.iter().map(|f| f.pressure).collect(),
-        peaks,
-    })
+/// One speaker model ready for many steady-state runs: the processor is built (the model
+/// cooked, its stability bound found) once and copied at rest for each run
+/// ([`Processor::fresh_copy`]).
+pub struct SteadySim {
+    proto: Processor,
+    plan: SteadyPlan,
+}
+
+impl SteadySim {
+    /// `spk` with strengths `st` at host rate `fs` (Hz), simulated as `plan` says.
+    pub fn new(
+        spk: &Speaker,
+        st: Strengths,
+        fs: f64,
+        plan: &SteadyPlan,
+    ) -> Result<SteadySim, EngineError> {
+        let cfg = ProcessorConfig {
+            oversampling: plan.oversampling,
+            ..ProcessorConfig::new(fs)
+        };
+        let mut proto = Processor::new(spk, &cfg)?;
+        proto.set_outputs(&[Output::Pressure, Output::Displacement, Output::Current]);
+        proto.set_strengths(st);
+        proto.snap_controls();
+        Ok(SteadySim { proto, plan: *plan })
+    }
+
+    fn fs(&self) -> f64 {
+        self.proto.sample_rate_hz()
+    }
+
+    /// Runs `volts` from rest; the last `block` samples' pressure and peaks.
+    fn block(&self, volts: &[f64], block: usize, tone_hz: f64) -> Result<Steady, EngineError> {
+        let v32: Vec<f32> = volts.iter().map(|v| *v as f32).collect();
+        let mut p = self.proto.fresh_copy();
+        let frames = render_checked(&mut p, &v32)?;
+        let tail = &frames[frames.len() - block..];
+        let x: Vec<f64> = tail.iter().map(|f| f.displacement).collect();
+        let peaks = SteadyPeaks {
+            x_min_m: x.iter().cloned().fold(0.0, f64::min),
+            x_max_m: x.iter().cloned().fold(0.0, f64::max),
+            i_peak_a: tail.iter().fold(0.0f64, |m, f| m.max(f.current.abs())),
+            x_tone_m: rect_amp(&x, self.fs(), tone_hz),
+        };
+        Ok(Steady {
+            p: tail.iter().map(|f| f.pressure).collect(),
+            peaks,
+        })
+    }
 }
 
 /// Raised-cosine fade-in: the gain (0…1) of sample `i` of a stimulus that ramps up over its
@@ -203,44 +252,55 @@ pub fn predict_hd_with(
     fs: f64,
     plan: &SteadyPlan,
 ) -> Result<(f64, [f64; 5], SteadyPeaks), EngineError> {
-    let t_block = if f_hz < 100.0 {
-        plan.block_low_s
-    } else {
-        plan.block_high_s
-    };
-    let block = (t_block * fs) as usize;
-    let f = (f_hz * t_block).round().max(1.0) / t_block;
-    let settle = (plan.settle_s * fs) as usize;
-    let n = settle + block;
-    let amp = v_rms * 2f64.sqrt();
-    let ramp = (plan.ramp_s * fs) as usize;
-    let volts: Vec<f64> = (0..n)
-        .map(|i| fade_in_gain(i, ramp) * amp * (2.0 * PI * f * i as f64 / fs).sin())
-        .collect();
-    let s = steady_block(spk, st, &volts, fs, block, plan, f)?;
-    let p = &s.p;
-    let h: Vec<f64> = (1..=5)
-        .map(|k| {
-            if k as f64 * f < fs / 2.0 {
-                rect_amp(p, fs, k as f64 * f)
-            } else {
-                0.0
-            }
-        })
-        .collect();
-    let total_rms = (p.iter().map(|v| v * v).sum::<f64>() / p.len() as f64).sqrt() * 2f64.sqrt();
-    let thd = (h[1..].iter().map(|a| a * a).sum::<f64>()).sqrt() / total_rms;
-    Ok((
-        f,
-        [
-            db(thd),
-            db(h[1] / h[0]),
-            db(h[2] / h[0]),
-            db(h[3] / h[0]),
-            db(h[4] / h[0]),
-        ],
-        s.peaks,
-    ))
+    SteadySim::new(spk, st, fs, plan)?.hd(f_hz, v_rms)
+}
+
+impl SteadySim {
+    /// [`predict_hd_with`] of this model.
+    pub fn hd(&self, f_hz: f64, v_rms: f64) -> Result<(f64, [f64; 5], SteadyPeaks), EngineError> {
+        let (fs, plan) = (self.fs(), &self.plan);
+        let t_block = if f_hz < 100.0 {
+            plan.block_low_s
+        } else {
+            plan.block_high_s
+        };
+        let block = (t_block * fs) as usize;
+        let f = (f_hz * t_block).round().max(1.0) / t_block;
+        let settle = (plan.settle_s * fs) as usize;
+        let n = settle + block;
+        let amp = v_rms * 2f64.sqrt();
+        let ramp = (plan.ramp_s * fs) as usize;
+        let volts: Vec<f64> = Rotation::new(2.0 * PI * f / fs)
+            .take(n)
+            .enumerate()
+            .map(|(i, (sin, _))| fade_in_gain(i, ramp) * amp * sin)
+            .collect();
+        let s = self.block(&volts, block, f)?;
+        let p = &s.p;
+        let h: Vec<f64> = (1..=5)
+            .map(|k| {
+                if k as f64 * f < fs / 2.0 {
+                    rect_amp(p, fs, k as f64 * f)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let total_rms =
+            (p.iter().map(|v| v * v).sum::<f64>() / p.len() as f64).sqrt() * 2f64.sqrt();
+        let thd = (h[1..].iter().map(|a| a * a).sum::<f64>()).sqrt() / total_rms;
+        Ok((
+            f,
+            [
+                db(thd),
+                db(h[1] / h[0]),
+                db(h[2] / h[0]),
+                db(h[3] / h[0]),
+                db(h[4] / h[0]),
+            ],
+            s.peaks,
+        ))
+    }
 }
 
 /// What a two-tone level's voltage means (the test signal, stated rather than assumed).
@@ -317,27 +377,40 @@ pub fn predict_imd_with(
     fs: f64,
     plan: &SteadyPlan,
 ) -> Result<(f64, [f64; 2], SteadyPeaks), EngineError> {
-    let t_block = plan.block_two_tone_s;
-    let block = (t_block * fs) as usize;
-    let f1 = (f1 * t_block).round().max(1.0) / t_block;
-    let f2 = (f2 * t_block).round() / t_block;
-    let settle = (plan.settle_s * fs) as usize;
-    let n = settle + block;
-    let (a1, a2) = signal.peaks_v(v_rms);
-    let ramp = (plan.ramp_s * fs) as usize;
-    let volts: Vec<f64> = (0..n)
-        .map(|i| {
-            let g = fade_in_gain(i, ramp);
-            let t = i as f64 / fs;
-            g * (a1 * (2.0 * PI * f1 * t).sin() + a2 * (2.0 * PI * f2 * t).sin())
-        })
-        .collect();
-    let s = steady_block(spk, st, &volts, fs, block, plan, f1)?;
-    let a = |f: f64| rect_amp(&s.p, fs, f);
-    let pf2 = a(f2);
-    let d2 = (a(f2 - f1) + a(f2 + f1)) / pf2;
-    let d3 = (a(f2 - 2.0 * f1) + a(f2 + 2.0 * f1)) / pf2;
-    Ok((f2, [db(d2), db(d3)], s.peaks))
+    SteadySim::new(spk, st, fs, plan)?.imd(f1, f2, v_rms, signal)
+}
+
+impl SteadySim {
+    /// [`predict_imd_with`] of this model.
+    pub fn imd(
+        &self,
+        f1: f64,
+        f2: f64,
+        v_rms: f64,
+        signal: &TwoToneSignal,
+    ) -> Result<(f64, [f64; 2], SteadyPeaks), EngineError> {
+        let (fs, plan) = (self.fs(), &self.plan);
+        let t_block = plan.block_two_tone_s;
+        let block = (t_block * fs) as usize;
+        let f1 = (f1 * t_block).round().max(1.0) / t_block;
+        let f2 = (f2 * t_block).round() / t_block;
+        let settle = (plan.settle_s * fs) as usize;
+        let n = settle + block;
+        let (a1, a2) = signal.peaks_v(v_rms);
+        let ramp = (plan.ramp_s * fs) as usize;
+        let volts: Vec<f64> = Rotation::new(2.0 * PI * f1 / fs)
+            .zip(Rotation::new(2.0 * PI * f2 / fs))
+            .take(n)
+            .enumerate()
+            .map(|(i, ((s1, _), (s2, _)))| fade_in_gain(i, ramp) * (a1 * s1 + a2 * s2))
+            .collect();
+        let s = self.block(&volts, block, f1)?;
+        let a = |f: f64| rect_amp(&s.p, fs, f);
+        let pf2 = a(f2);
+        let d2 = (a(f2 - f1) + a(f2 + f1)) / pf2;
+        let d3 = (a(f2 - 2.0 * f1) + a(f2 + 2.0 * f1)) / pf2;
+        Ok((f2, [db(d2), db(d3)], s.peaks))
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -546,6 +619,20 @@ pub fn html_body(r: &DistortionComparison) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rotation_is_the_sine_and_cosine_to_1e12() {
+        // 20 re-anchorings; a frequency with no short period. The direct sin(ω·n) has its own
+        // rounding of ω·n (~n·ω·1e-16, 3e-13 at the end): 1e-12 holds both.
+        let w = 2.0 * PI * 1234.567 / 48_000.0;
+        for (n, (sin, cos)) in Rotation::new(w).take(20_480).enumerate() {
+            let (s, c) = (w * n as f64).sin_cos();
+            assert!(
+                (sin - s).abs() < 1e-12 && (cos - c).abs() < 1e-12,
+                "sample {n}"
+            );
+        }
+    }
 
     #[test]
     fn the_rotating_phasor_equals_the_direct_dft_bin() {

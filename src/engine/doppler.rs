@@ -4,7 +4,65 @@
 //! instant. A ring buffer of `q̇` at the internal rate is read at a fractional position by
 //! 4-point Lagrange interpolation.
 //!
-//! Real-time contract: `push`/`read` never allocate or panic (positions are clamped).
+//! [`Radiation`] is that equation; [`DelayLine`] its memory.
+//!
+//! Real-time contract: `push`/`read`/`pressure` never allocate or panic (positions are
+//! clamped).
+
+use crate::model::{AIR_DENSITY_KG_M3, SPEED_OF_SOUND_M_S};
+
+/// Displacement (m) up to which the Doppler delay is honoured without the propagation delay;
+/// it sets the pressure path's small extra latency.
+pub const DOPPLER_GUARD_M: f64 = 0.03;
+
+/// The far-field pressure of paper eq. 4 at the internal rate: `q̇` through the constant
+/// delay `D0` shortened by the cone's excursion, `p = ρ/(2π·r) · q̇(t − D0 + s·x/c)`.
+#[derive(Clone, Debug)]
+pub struct Radiation {
+    line: DelayLine,
+    /// Constant delay D0 (internal samples).
+    base_delay: f64,
+    /// M·fs/c: internal samples of delay per metre of displacement.
+    samples_per_m: f64,
+    /// ρ/(2π·r) (Pa per m³/s²).
+    pressure_gain: f64,
+}
+
+impl Radiation {
+    /// The pressure at `mic_distance_m` (r, m) for a constant delay of `base_delay`
+    /// internal samples at `internal_hz`; excursions up to [`DOPPLER_GUARD_M`] are honoured.
+    /// Allocates.
+    pub fn new(base_delay: f64, internal_hz: f64, mic_distance_m: f64) -> Radiation {
+        let samples_per_m = internal_hz / SPEED_OF_SOUND_M_S;
+        let guard = DOPPLER_GUARD_M * samples_per_m;
+        Radiation {
+            line: DelayLine::new((base_delay + guard).ceil() as usize + 4),
+            base_delay,
+            samples_per_m,
+            pressure_gain: AIR_DENSITY_KG_M3 / (2.0 * std::f64::consts::PI * mic_distance_m),
+        }
+    }
+
+    /// Pushes this step's `q̇` (m³/s²) and returns the pressure (Pa) heard now, the cone at
+    /// `x_m` with the Doppler effect at `strength` (0 = a fixed delay). Never allocates.
+    #[inline(always)]
+    pub fn pressure(&mut self, q_dot: f64, x_m: f64, strength: f64) -> f64 {
+        self.line.push(q_dot);
+        let x_doppler = (strength * x_m).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
+        let delay = self.base_delay - x_doppler * self.samples_per_m;
+        self.pressure_gain * self.line.read(delay)
+    }
+
+    /// Clears the memory of `q̇`. Never allocates.
+    pub fn reset(&mut self) {
+        self.line.reset();
+    }
+
+    /// Largest delay (internal samples) the line holds.
+    pub fn max_delay(&self) -> f64 {
+        self.line.max_delay()
+    }
+}
 
 /// Delay line for `q̇` (m³/s²) at the internal rate.
 #[derive(Clone, Debug)]

@@ -407,6 +407,10 @@ pub(crate) fn derivative_with<const FUSED: bool>(
 /// [`derivative_with`] for every lane of `L` at once (one speaker model and one set of
 /// controls, one state per lane), with the constants `kc` cooked from them: each lane's result
 /// is the one-lane result bit for bit.
+///
+/// Each force and voltage term is one function below (`force_factor`, `parallel_branch`,
+/// `current_law`, `suspension`, `acoustic_load`, `motor_force`, `thermal_rates`); this one
+/// reads the curves, calls them and sums the equations of the module docs.
 #[inline(always)]
 pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     plant: &Plant,
@@ -427,53 +431,149 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     } else {
         (plant.rest_curves.map(k), [k(0.0); CURVE_COLUMNS])
     };
-    let s_bl = c.s(Effect::Bl);
-    let bl = if s_bl == 0.0 {
-        kc.bl_rest
-    } else {
-        let b = if c.bl_in_table {
-            cv[col::BL]
-        } else {
-            L::curves::<1, FUSED>(&plant.bl_lut, x + kc.coil_shift_m).0[0]
-        };
-        fma(kc.s_bl, b - kc.bl_rest, kc.bl_rest)
-    };
+    let bl = force_factor::<L, FUSED>(plant, c, kc, x, &cv);
     let (kms, _) = blend::<L, FUSED>(cv[col::KMS], cd[col::KMS], kc.kms);
     let (le, dle) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], kc.le);
     let bf = kc.s_bf * cv[col::BF];
     let re = kc.re_ohm * fma(kc.heating_per_k, z[TV], kc.one);
 
-    // Electrical branch (series Re, Le(x); L2(x) ∥ R2(x)).
-    let (r2, i_r2, fm2) = if plant.has_l2r2 {
-        let (l2, dl2) = blend::<L, FUSED>(cv[col::L2], cd[col::L2], kc.l2);
-        let (r2, _) = blend::<L, FUSED>(cv[col::R2], cd[col::R2], kc.r2);
-        let i_r2 = i - i2;
-        dz[I2] = fma(r2, i_r2, -(dl2 * v * i2)) / l2;
-        // Reluctance uses the curve's own slope (see below), not the blended one.
-        (r2, i_r2, kc.half * i2 * i2 * cd[col::L2])
-    } else {
-        (k(0.0), k(0.0), k(0.0))
+    // Electrical branch (series Re, Le(x)·g(i); L2(x) ∥ R2(x)).
+    let branch = parallel_branch::<L, FUSED>(plant, kc, &cv, &cd, v, i, i2);
+    dz[I2] = branch.di2_dt;
+    let law = current_law::<L>(plant, c, kc, i);
+    // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
+    let drive = fma(-re, i, u);
+    let losses = fma(bl, v, branch.r2 * branch.i_r2);
+    dz[I] = (drive - losses - dle * law.g * v * i) / (le * law.g_inc);
+
+    // Mechanics (paper eqs. 1–2): motor force, suspension with creep, damping, acoustic load.
+    let f_suspension = suspension::<L, FUSED>(plant, c, kms, x, z, &mut dz);
+    let (p_cone, port_accel) = acoustic_load::<L, FUSED>(plant, c, kc, x, v, z, &mut dz);
+    let f_motor = motor_force::<L, FUSED>(kc, bl, bf, i, law.co_energy, cd[col::LE], branch.fm2);
+    let f_load = fma(kc.neg_rms, v, fma(kc.sd_m2, p_cone, -f_suspension));
+    dz[X] = v;
+    dz[V] = (f_motor + f_load) * kc.inv_mms;
+
+    (dz[TV], dz[TM]) = thermal_rates::<L, FUSED>(kc, re, i, &branch, z[TV], z[TM]);
+
+    let q_dot = match plant.acoustic {
+        Acoustic::Bandpass(..) => port_accel,
+        _ => fma(kc.sd_m2, dz[V], port_accel),
     };
-    // Inductance versus current (flux linkage ψ = Le(x)·g(i)·i): incremental inductance
-    // Le·(g + i·g'), motional term Le'·g·i·v, co-energy Le·G(i) with G = ∫ g(j) j dj.
-    let (g, g_inc, co_energy) = match &plant.le_i {
+    (dz, q_dot)
+}
+
+/// Force factor Bl(x) (T·m) at the coil position `x + shift`, blended with its strength: from
+/// the shared table `cv` when the coil is not shifted, else from its own table.
+#[inline(always)]
+fn force_factor<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kc: &LaneConsts<L>,
+    x: L,
+    cv: &[L; CURVE_COLUMNS],
+) -> L {
+    if c.s(Effect::Bl) == 0.0 {
+        return kc.bl_rest;
+    }
+    let b = if c.bl_in_table {
+        cv[col::BL]
+    } else {
+        L::curves::<1, FUSED>(&plant.bl_lut, x + kc.coil_shift_m).0[0]
+    };
+    L::mul_add::<FUSED>(kc.s_bl, b - kc.bl_rest, kc.bl_rest)
+}
+
+/// The L2(x) ∥ R2(x) branch of the electrical circuit (zero when the speaker has none).
+struct Branch<L> {
+    /// R2(x) (Ω) and the current through it, i − i2 (A).
+    r2: L,
+    i_r2: L,
+    /// ½·i2²·L2'(x) (N): the branch's reluctance force, from the curve's own slope.
+    fm2: L,
+    /// di2/dt (A/s) from `L2(x)·di2/dt + L2'(x)·v·i2 = R2(x)·(i − i2)`.
+    di2_dt: L,
+}
+
+#[inline(always)]
+fn parallel_branch<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    kc: &LaneConsts<L>,
+    cv: &[L; CURVE_COLUMNS],
+    cd: &[L; CURVE_COLUMNS],
+    v: L,
+    i: L,
+    i2: L,
+) -> Branch<L> {
+    let zero = L::splat(0.0);
+    if !plant.has_l2r2 {
+        return Branch {
+            r2: zero,
+            i_r2: zero,
+            fm2: zero,
+            di2_dt: zero,
+        };
+    }
+    let (l2, dl2) = blend::<L, FUSED>(cv[col::L2], cd[col::L2], kc.l2);
+    let (r2, _) = blend::<L, FUSED>(cv[col::R2], cd[col::R2], kc.r2);
+    let i_r2 = i - i2;
+    Branch {
+        r2,
+        i_r2,
+        // Reluctance uses the curve's own slope (see `motor_force`), not the blended one.
+        fm2: kc.half * i2 * i2 * cd[col::L2],
+        di2_dt: L::mul_add::<FUSED>(r2, i_r2, -(dl2 * v * i2)) / l2,
+    }
+}
+
+/// Inductance versus current, blended with its strength (flux linkage ψ = Le(x)·g(i)·i).
+struct LawTerms<L> {
+    /// g(i) = L(i)/L(0): the motional term is Le'(x)·g·i·v.
+    g: L,
+    /// g + i·g': the incremental inductance is Le(x)·g_inc.
+    g_inc: L,
+    /// G(i) = ∫₀ⁱ g(j)·j dj (A²): the co-energy is Le(x)·G (½·i² without Le(i)).
+    co_energy: L,
+}
+
+#[inline(always)]
+fn current_law<L: Lane>(plant: &Plant, c: &Controls, kc: &LaneConsts<L>, i: L) -> LawTerms<L> {
+    match &plant.le_i {
         Some(law) if c.s(Effect::LeCurrent) > 0.0 => {
-            let s_li = k(c.s(Effect::LeCurrent));
+            let s_li = L::splat(c.s(Effect::LeCurrent));
             let (gv, dg, big) = L::current_law(law, i);
             let g = kc.one + s_li * (gv - kc.one);
             let half_i2 = kc.half * i * i;
-            (g, g + s_li * dg * i, half_i2 + s_li * (big - half_i2))
+            LawTerms {
+                g,
+                g_inc: g + s_li * dg * i,
+                co_energy: half_i2 + s_li * (big - half_i2),
+            }
         }
-        _ => (kc.one, kc.one, kc.half * i * i),
-    };
-    // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
-    let drive = fma(-re, i, u);
-    let losses = fma(bl, v, r2 * i_r2);
-    dz[I] = (drive - losses - dle * g * v * i) / (le * g_inc);
+        _ => LawTerms {
+            g: kc.one,
+            g_inc: kc.one,
+            co_energy: kc.half * i * i,
+        },
+    }
+}
 
-    // Suspension with creep.
+/// The suspension's restoring force (N, pulling the cone back) with creep, and the creep
+/// states' rates into `dz`.
+#[inline(always)]
+fn suspension<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kms: L,
+    x: L,
+    z: &[L; N_STATE],
+    dz: &mut [L; N_STATE],
+) -> L {
+    use idx::C0;
+    let k = L::splat;
+    let fma = |a: L, b: L, c: L| L::mul_add::<FUSED>(a, b, c);
     let s_creep = c.s(Effect::Creep);
-    let f_suspension = if plant.creep_parallel {
+    if plant.creep_parallel {
         // Maxwell branches in parallel with Kms(x): F = Kms(x)·x + s·Σ K_k·(x − x_ck),
         // R_k·dx_ck/dt = K_k·(x − x_ck).
         let mut f_branches = k(0.0);
@@ -500,12 +600,27 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
         } else {
             kms * fma(k(-s_creep), x_creep, x)
         }
-    };
+    }
+}
 
-    // Acoustic load: pressure pushing the cone outwards, and the radiated dq/dt.
+/// The acoustic load: the pressure (Pa) pushing the cone outwards and the port's dq/dt
+/// (m³/s²), with the chambers' and the port's rates into `dz`.
+#[inline(always)]
+fn acoustic_load<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kc: &LaneConsts<L>,
+    x: L,
+    v: L,
+    z: &[L; N_STATE],
+    dz: &mut [L; N_STATE],
+) -> (L, L) {
+    use idx::{PB, PR, QP};
+    let k = L::splat;
+    let fma = |a: L, b: L, c: L| L::mul_add::<FUSED>(a, b, c);
     let s_box = c.s(Effect::BoxCompression);
     let sd = kc.sd_m2;
-    let (p_cone, port_accel) = match plant.acoustic {
+    match plant.acoustic {
         Acoustic::Baffle => (k(0.0), k(0.0)),
         Acoustic::Sealed(ch) => {
             let flow = sd * v;
@@ -529,29 +644,45 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
             dz[QP] = fma(k(-rap), z[QP], p_front) * k(inv_map);
             (p_rear - p_front, dz[QP])
         }
-    };
+    }
+}
 
-    // Mechanics (force factor with flux modulation, reluctance force, paper eqs. 1–2).
-    // Reluctance force from the co-energy. It uses the slopes of the Le(x), L2(x) curves
-    // themselves, so that "reluctance alone" (the paper's separated nonlinearity, every other
-    // parameter at rest) is the force of the real curves; with Le(x), L2(x) and the
-    // reluctance force all on, the model is conservative (tests/engine_numerics.rs).
-    let f_reluctance = kc.s_reluctance * fma(co_energy, cd[col::LE], fm2);
-    let f_motor = fma(fma(bf, i, bl), i, f_reluctance);
-    let f_load = fma(kc.neg_rms, v, fma(sd, p_cone, -f_suspension));
-    dz[X] = v;
-    dz[V] = (f_motor + f_load) * kc.inv_mms;
+/// The motor force (N): `(Bl(x) + bf(x)·i)·i` plus the reluctance force from the co-energy,
+/// `Le'(x)·G(i) + ½·i2²·L2'(x)`. The reluctance force uses the slopes of the Le(x), L2(x)
+/// curves themselves (`dle_curve`, `fm2`), so that "reluctance alone" (the paper's separated
+/// nonlinearity, every other parameter at rest) is the force of the real curves; with Le(x),
+/// L2(x) and the reluctance force all on, the model is conservative (tests/engine_numerics.rs).
+#[inline(always)]
+fn motor_force<L: Lane, const FUSED: bool>(
+    kc: &LaneConsts<L>,
+    bl: L,
+    bf: L,
+    i: L,
+    co_energy: L,
+    dle_curve: L,
+    fm2: L,
+) -> L {
+    let fma = |a: L, b: L, c: L| L::mul_add::<FUSED>(a, b, c);
+    let f_reluctance = kc.s_reluctance * fma(co_energy, dle_curve, fm2);
+    fma(fma(bf, i, bl), i, f_reluctance)
+}
 
-    // Thermal circuit (paper Fig. 2).
+/// The thermal circuit (paper Fig. 2): (dΔT_v/dt, dΔT_m/dt) (K/s) for the power
+/// `Re(T)·i² + R2(x)·(i − i2)²` dissipated in the coil.
+#[inline(always)]
+fn thermal_rates<L: Lane, const FUSED: bool>(
+    kc: &LaneConsts<L>,
+    re: L,
+    i: L,
+    branch: &Branch<L>,
+    t_v: L,
+    t_m: L,
+) -> (L, L) {
     let [g_tv, inv_ctv, g_tm, inv_ctm] = kc.thermal;
-    let power = fma(re * i, i, r2 * i_r2 * i_r2);
-    let flow_vm = (z[TV] - z[TM]) * g_tv;
-    dz[TV] = (power - flow_vm) * inv_ctv;
-    dz[TM] = fma(-z[TM], g_tm, flow_vm) * inv_ctm;
-
-    let q_dot = match plant.acoustic {
-        Acoustic::Bandpass(..) => port_accel,
-        _ => fma(sd, dz[V], port_accel),
-    };
-    (dz, q_dot)
+    let power = L::mul_add::<FUSED>(re * i, i, branch.r2 * branch.i_r2 * branch.i_r2);
+    let flow_vm = (t_v - t_m) * g_tv;
+    (
+        (power - flow_vm) * inv_ctv,
+        L::mul_add::<FUSED>(-t_m, g_tm, flow_vm) * inv_ctm,
+    )
 }

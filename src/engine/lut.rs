@@ -192,10 +192,25 @@ mod tests {
 pub struct CurrentLaw {
     lo: f64,
     hi: f64,
-    h: f64,
     inv_h: f64,
-    g: Vec<f64>,
-    big_g: Vec<f64>,
+    /// One cell per grid interval, everything its evaluation needs side by side.
+    cells: Box<[CurrentCell; CURRENT_INTERVALS]>,
+    /// `(g, G)` at the lower and the upper edge of the range.
+    edges: [(f64, f64); 2],
+}
+
+/// Segment `k` of [`CurrentLaw`] in its local coordinate `u = i − i_k` (A): `g = g0 + s·u`
+/// and `G = big0 + u·(c1 + u·(c2 + u·c3))`, the exact integral of `g(j)·j` from `i_k`
+/// (`c1 = g0·i_k`, `c2 = (g0 + s·i_k)/2`, `c3 = s/3`).
+#[derive(Clone, Copy, Debug, Default)]
+struct CurrentCell {
+    i0: f64,
+    g0: f64,
+    s: f64,
+    c1: f64,
+    c2: f64,
+    c3: f64,
+    big0: f64,
 }
 
 /// Intervals of the current grid.
@@ -211,63 +226,67 @@ impl CurrentLaw {
             (-1.0, 1.0)
         };
         let h = (hi - lo) / CURRENT_INTERVALS as f64;
+        let inv_h = 1.0 / h;
         let g: Vec<f64> = (0..=CURRENT_INTERVALS)
             .map(|k| curve.value(lo + h * k as f64))
             .collect();
+        let mut cells = Box::new([CurrentCell::default(); CURRENT_INTERVALS]);
+        let mut big = 0.0;
+        for (k, cell) in cells.iter_mut().enumerate() {
+            let i0 = lo + h * k as f64;
+            let (g0, s) = (g[k], (g[k + 1] - g[k]) * inv_h);
+            *cell = CurrentCell {
+                i0,
+                g0,
+                s,
+                c1: g0 * i0,
+                c2: 0.5 * (g0 + s * i0),
+                c3: s / 3.0,
+                big0: big,
+            };
+            big += cell.integral(lo + h * (k + 1) as f64 - i0);
+        }
         let mut law = CurrentLaw {
             lo,
             hi,
-            h,
-            inv_h: 1.0 / h,
-            g,
-            big_g: vec![0.0; CURRENT_INTERVALS + 1],
+            inv_h,
+            cells,
+            edges: [(g[0], 0.0), (g[CURRENT_INTERVALS], big)],
         };
-        for k in 0..CURRENT_INTERVALS {
-            let (i0, i1) = (lo + h * k as f64, lo + h * (k + 1) as f64);
-            law.big_g[k + 1] = law.big_g[k] + law.segment_integral(k, i0, i1);
-        }
+        // G is counted from i = 0.
         let offset = law.eval(0.0).2;
-        law.big_g.iter_mut().for_each(|v| *v -= offset);
+        law.cells.iter_mut().for_each(|c| c.big0 -= offset);
+        law.edges.iter_mut().for_each(|e| e.1 -= offset);
         law
     }
 
-    /// ∫ from `a` to `b` of g(j)·j dj inside segment `k`.
-    #[inline]
-    fn segment_integral(&self, k: usize, a: f64, b: f64) -> f64 {
-        let ik = self.lo + self.h * k as f64;
-        let slope = (self.g[k + 1] - self.g[k]) * self.inv_h;
-        let c = self.g[k] - slope * ik;
-        c * 0.5 * (b * b - a * a) + slope * (b * b * b - a * a * a) / 3.0
-    }
-
     /// `(g, dg/di, G)` at current `i_a`. Never allocates or panics.
-    #[inline]
+    #[inline(always)]
     pub fn eval(&self, i_a: f64) -> (f64, f64, f64) {
-        let n = CURRENT_INTERVALS;
         if i_a.is_nan() {
             return (f64::NAN, f64::NAN, f64::NAN);
         }
+        let edge =
+            |(g, big): (f64, f64), i_e: f64| (g, 0.0, big + g * 0.5 * (i_a * i_a - i_e * i_e));
         if i_a <= self.lo {
-            let g = self.g[0];
-            return (
-                g,
-                0.0,
-                self.big_g[0] + g * 0.5 * (i_a * i_a - self.lo * self.lo),
-            );
+            return edge(self.edges[0], self.lo);
         }
         if i_a >= self.hi {
-            let g = self.g[n];
-            return (
-                g,
-                0.0,
-                self.big_g[n] + g * 0.5 * (i_a * i_a - self.hi * self.hi),
-            );
+            return edge(self.edges[1], self.hi);
         }
-        let k = (((i_a - self.lo) * self.inv_h) as usize).min(n - 1);
-        let ik = self.lo + self.h * k as f64;
-        let slope = (self.g[k + 1] - self.g[k]) * self.inv_h;
-        let g = self.g[k] + slope * (i_a - ik);
-        (g, slope, self.big_g[k] + self.segment_integral(k, ik, i_a))
+        // lo < i_a < hi, so the index is in range (`min` guards the rounding at the top).
+        let k = (((i_a - self.lo) * self.inv_h) as usize).min(CURRENT_INTERVALS - 1);
+        let c = &self.cells[k];
+        let u = i_a - c.i0;
+        (c.g0 + c.s * u, c.s, c.big0 + c.integral(u))
+    }
+}
+
+impl CurrentCell {
+    /// ∫ from `i0` to `i0 + u` of g(j)·j dj.
+    #[inline(always)]
+    fn integral(&self, u: f64) -> f64 {
+        u * (self.c1 + u * (self.c2 + u * self.c3))
     }
 }
 

@@ -13,7 +13,7 @@
 
 use super::cpu::Avx2Fma;
 use super::divergence::{self, GiveUp};
-use super::doppler::DelayLine;
+use super::doppler::Radiation;
 use super::dynamics::{idx, Controls, LaneConsts, Plant, State, N_STATE};
 use super::integrator::rk4_lanes;
 use super::lanes::F64x2;
@@ -23,15 +23,11 @@ use super::oversample::{
 };
 use super::smoothing::Smoother;
 use super::stability;
-use crate::model::{
-    Effect, Invalid, Speaker, Strengths, AIR_DENSITY_KG_M3, EFFECT_COUNT, SPEED_OF_SOUND_M_S,
-};
+use crate::model::{Effect, Invalid, Speaker, Strengths, EFFECT_COUNT, SPEED_OF_SOUND_M_S};
 use std::fmt;
 use std::sync::Arc;
 
-/// Displacement (m) up to which the Doppler delay is honoured without the propagation delay;
-/// it sets the pressure path's small extra latency.
-pub const DOPPLER_GUARD_M: f64 = 0.03;
+pub use super::doppler::DOPPLER_GUARD_M;
 /// Internal rate that `Oversampling::Auto` reaches at least (Hz).
 pub const AUTO_MIN_INTERNAL_RATE_HZ: f64 = 88_000.0;
 
@@ -203,6 +199,11 @@ impl HostDelay {
 }
 
 /// The real-time large-signal engine. See the module docs.
+///
+/// A clone is an exact copy of the processor's state and controls that publishes to meters
+/// of its own (see [`Processor::meters`]). Cloning allocates; it is how many offline runs of
+/// one model skip cooking it again ([`Processor::fresh_copy`]).
+#[derive(Clone)]
 pub struct Processor {
     plant: Plant,
     sample_rate_hz: f64,
@@ -212,13 +213,8 @@ pub struct Processor {
     up_buf: Vec<f64>,
     carry: [f64; 2],
     dec: Decimator,
-    line: DelayLine,
-    /// Constant Doppler delay D0 in internal samples.
-    base_delay: f64,
-    /// F/c: internal samples of delay per metre of displacement.
-    samples_per_m: f64,
-    /// ρ/(2π r) (Pa per m³/s²).
-    pressure_gain: f64,
+    /// The pressure path (paper eq. 4): q̇ through the Doppler delay.
+    radiation: Radiation,
     /// Host-rate delay of the non-pressure channels (RT mode): ring of frames.
     ring: Vec<[f64; DECIMATED_CHANNELS]>,
     ring_pos: usize,
@@ -251,30 +247,33 @@ pub struct Processor {
     other_range_m: (f64, f64),
     range_m: (f64, f64),
     meter_state: MeterState,
-    meters: Arc<Meters>,
+    meters: OwnMeters,
     latency: usize,
     /// `Some` when this CPU has AVX2 and FMA: the processor then runs the fused variant of the
     /// per-sample loop (always `None` off x86-64).
     #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     fused: Option<Avx2Fma>,
-    /// Fingerprint of the speaker the plant was cooked from: two processors with the same
-    /// fingerprint, rate and controls can step as one pair ([`process_pair`]).
-    model_key: u64,
+    /// The speaker the plant was cooked from: two processors with equal speakers, rate and
+    /// controls can step as one pair ([`process_pair`]). (A hash of its debug form cost 3 %
+    /// of a curve diagnosis, which builds a processor per excitation and evaluation.)
+    model: Speaker,
     /// Offline: stop integrating after a number of resets ([`Processor::set_divergence_limit`]).
     give_up: GiveUp,
 }
 
-/// A hash of everything the plant is cooked from (the speaker's full debug form, which
-/// prints every number exactly).
-fn model_key(speaker: &Speaker) -> u64 {
-    use std::hash::{DefaultHasher, Hasher};
-    let mut h = DefaultHasher::new();
-    h.write(format!("{speaker:?}").as_bytes());
-    h.finish()
-}
-
 fn intersect(a: (f64, f64), b: (f64, f64)) -> (f64, f64) {
     (a.0.max(b.0), a.1.min(b.1))
+}
+
+/// The meters a processor publishes to; a clone gets fresh ones, so two processors never
+/// write to one set.
+#[derive(Default)]
+struct OwnMeters(Arc<Meters>);
+
+impl Clone for OwnMeters {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
 }
 
 impl Processor {
@@ -333,8 +332,6 @@ impl Processor {
         } else {
             ((guard_host * factor) as f64, guard_host)
         };
-        let guard_internal = DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * internal_hz;
-        let line = DelayLine::new((base_delay + guard_internal).ceil() as usize + 4);
         let ramp = (config.smoothing_ms * 1e-3 * fs).round() as u32;
         // Emission happens at internal step s = M·n (n = host sample), which lies inside the
         // batch of host sample n for M ≥ 2; for M = 1 it is the step before, one sample later.
@@ -348,11 +345,7 @@ impl Processor {
             up_buf: vec![0.0; 2 * factor],
             carry: [0.0; 2],
             dec: Decimator::new(factor),
-            line,
-            base_delay,
-            samples_per_m: internal_hz / SPEED_OF_SOUND_M_S,
-            pressure_gain: AIR_DENSITY_KG_M3
-                / (2.0 * std::f64::consts::PI * speaker.mic_distance_m),
+            radiation: Radiation::new(base_delay, internal_hz, speaker.mic_distance_m),
             ring: vec![[0.0; DECIMATED_CHANNELS]; ring_len.max(1)],
             ring_pos: 0,
             ring_active: !config.propagation_delay,
@@ -374,15 +367,28 @@ impl Processor {
             other_range_m,
             range_m: intersect(bl_range_m, other_range_m),
             meter_state: MeterState::new(fs),
-            meters: Arc::new(Meters::default()),
+            meters: OwnMeters::default(),
             latency,
             fused: Avx2Fma::detect(),
-            model_key: model_key(speaker),
+            model: speaker.clone(),
             give_up: GiveUp::never(),
             plant,
         };
         p.recook();
         Ok(p)
+    }
+
+    /// What [`Processor::new`] returns for this processor's speaker and configuration, with
+    /// this processor's controls and outputs, at rest, with its own meters and no divergence
+    /// count or limit: the cooked model (curve tables, stability bound, oversampling factor)
+    /// is copied instead of built again. For many offline runs of one model (a curve
+    /// diagnosis builds one per excitation and evaluation). Allocates.
+    pub fn fresh_copy(&self) -> Processor {
+        let mut p = self.clone();
+        p.give_up = GiveUp::never();
+        p.meter_state = MeterState::new(p.sample_rate_hz);
+        p.reset();
+        p
     }
 
     /// Host sample rate (Hz).
@@ -403,7 +409,7 @@ impl Processor {
 
     /// The meters, for other threads.
     pub fn meters(&self) -> Arc<Meters> {
-        Arc::clone(&self.meters)
+        Arc::clone(&self.meters.0)
     }
 
     /// Volts per input unit (digital full scale → volts peak); smoothed; NaN ignored.
@@ -463,13 +469,13 @@ impl Processor {
         self.voltage_delay.clear();
         self.meter_state.reset();
         self.snap_controls();
-        self.meter_state.publish(&self.meters);
+        self.meter_state.publish(&self.meters.0);
     }
 
     fn clear_history(&mut self) {
         self.up.reset();
         self.dec.reset();
-        self.line.reset();
+        self.radiation.reset();
         self.carry = [0.0; 2];
         self.phase = self.factor - 1;
         self.ring
@@ -507,7 +513,7 @@ impl Processor {
         if self.outputs[CH_P] && !had_pressure {
             // The Doppler line stood still while the pressure was off: it restarts from
             // silence (the pressure of the first path delay's samples is then zero).
-            self.line.reset();
+            self.radiation.reset();
         }
     }
 
@@ -535,18 +541,18 @@ impl Processor {
     pub fn process(&mut self, input: &[f32], out: &mut [Frame]) {
         if self.give_up.halted {
             divergence::silence(input.len(), out);
-            self.meter_state.publish(&self.meters);
+            self.meter_state.publish(&self.meters.0);
             return;
         }
         #[cfg(target_arch = "x86_64")]
         if let Some(cpu) = self.fused {
             // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
             unsafe { self.process_avx2_fma(cpu, input, out) };
-            self.meter_state.publish(&self.meters);
+            self.meter_state.publish(&self.meters.0);
             return;
         }
         self.process_samples::<false>(input, out);
-        self.meter_state.publish(&self.meters);
+        self.meter_state.publish(&self.meters.0);
     }
 
     /// [`Processor::process_samples`] compiled for AVX2 and FMA: the same operations in the
@@ -678,11 +684,8 @@ impl Processor {
     ) -> bool {
         // The Doppler line only feeds the pressure: without that output it stands still.
         let pressure = if self.outputs[CH_P] {
-            self.line.push(q_dot);
             let doppler = self.controls.strength[Effect::Doppler.index()];
-            let x_doppler = (doppler * start.x).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
-            let delay = self.base_delay - x_doppler * self.samples_per_m;
-            self.pressure_gain * self.line.read(delay)
+            self.radiation.pressure(q_dot, start.x, doppler)
         } else {
             0.0
         };
@@ -721,7 +724,7 @@ impl Processor {
     /// Whether `self` and `other` step as one pair in [`process_pair`] now: the same speaker
     /// model, rate and build, and controls in lock step (equal now, and moving the same way).
     pub fn can_pair(&self, other: &Processor) -> bool {
-        self.model_key == other.model_key
+        self.model == other.model
             && !self.give_up.halted
             && !other.give_up.halted
             && self.factor == other.factor
@@ -770,8 +773,8 @@ pub fn process_pair(
     }
     #[cfg(not(target_arch = "x86_64"))]
     process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
-    a.meter_state.publish(&a.meters);
-    b.meter_state.publish(&b.meters);
+    a.meter_state.publish(&a.meters.0);
+    b.meter_state.publish(&b.meters.0);
 }
 
 /// [`process_pair_samples`] compiled for AVX2 and FMA (see `Processor::process_avx2_fma`).
@@ -1121,7 +1124,7 @@ mod tests {
         assert!(a[half..].iter().any(|f| f.pressure != 0.0));
         // The line's length, then the decimator's window, in host samples.
         let settled =
-            half + (all.line.max_delay() as usize + 4) / all.factor + DOWN_TAPS_PER_PHASE + 2;
+            half + (all.radiation.max_delay() as usize + 4) / all.factor + DOWN_TAPS_PER_PHASE + 2;
         assert!(settled < n);
         for k in settled..n {
             assert_eq!(a[k].pressure, b[k].pressure, "pressure at sample {k}");

@@ -4,7 +4,7 @@
 //! statistics per component, band and level, in dB with a floor.
 
 use super::data::{CurveSet, TestKind};
-use crate::compare::distortion::{predict_hd_with, predict_imd_with, SteadyPeaks, SteadyPlan};
+use crate::compare::distortion::{SteadyPeaks, SteadyPlan, SteadySim};
 use crate::engine::EngineError;
 use crate::model::{Speaker, Strengths};
 use rayon::prelude::*;
@@ -74,16 +74,13 @@ pub fn floored_db(v: f64, floor_db: f64) -> f64 {
 
 /// Predicts excitation `e` of `sets`.
 pub fn predict_one(
-    spk: &Speaker,
-    st: Strengths,
+    sim: &SteadySim,
     sets: &[CurveSet],
     e: &Excitation,
-    plan: &SteadyPlan,
-    fs: f64,
 ) -> Result<Prediction, EngineError> {
     match sets[e.set].kind {
         TestKind::Harmonic => {
-            let (f, hd, peaks) = predict_hd_with(spk, st, e.f_req_hz, e.v_rms, fs, plan)?;
+            let (f, hd, peaks) = sim.hd(e.f_req_hz, e.v_rms)?;
             Ok(Prediction {
                 freq_hz: f,
                 components_db: hd[1..].to_vec(),
@@ -91,8 +88,7 @@ pub fn predict_one(
             })
         }
         TestKind::TwoTone { bass_hz, signal } => {
-            let (f, d, peaks) =
-                predict_imd_with(spk, st, bass_hz, e.f_req_hz, e.v_rms, &signal, fs, plan)?;
+            let (f, d, peaks) = sim.imd(bass_hz, e.f_req_hz, e.v_rms, &signal)?;
             Ok(Prediction {
                 freq_hz: f,
                 components_db: d.to_vec(),
@@ -113,9 +109,10 @@ pub fn predict_many(
     plan: &SteadyPlan,
     fs: f64,
 ) -> Result<Vec<Prediction>, EngineError> {
+    let sim = SteadySim::new(spk, st, fs, plan)?;
     which
         .par_iter()
-        .map(|&k| predict_one(spk, st, sets, &excs[k], plan, fs))
+        .map(|&k| predict_one(&sim, sets, &excs[k]))
         .collect()
 }
 
