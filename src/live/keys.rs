@@ -8,14 +8,15 @@ use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use super::controls::LiveControls;
 use crate::model::Effect;
 
-/// The key of each effect, in `Effect::ALL` order.
-pub const EFFECT_KEYS: [char; crate::model::EFFECT_COUNT] =
-    ['1', '2', '3', '4', '5', '6', '7', '8', '9', '0', 'c', 'i'];
-
-/// Shown at start.
-pub const HELP: &str =
-    "1 Bl  2 Kms  3 Le  4 L2  5 R2  6 bf  7 reluctance  8 box  9 Doppler  0 heating  c creep  i Le(i)  \
-                        | [ ] drive -/+1 dB | q quit";
+/// Shown at start: each effect's key (from the catalogue, [`crate::model::EffectInfo`]), then
+/// the drive and quit keys.
+pub fn help() -> String {
+    let effects: Vec<String> = Effect::ALL
+        .iter()
+        .map(|e| format!("{} {}", e.info().live_key, e.key()))
+        .collect();
+    format!("{}  | [ ] drive -/+1 dB | q quit", effects.join("  "))
+}
 
 /// What a key asked for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -60,8 +61,8 @@ impl Keys {
                 Action::None
             }
             KeyCode::Char(ch) => {
-                if let Some(k) = EFFECT_KEYS.iter().position(|c| *c == ch) {
-                    controls.toggle(Effect::ALL[k]);
+                if let Some(e) = Effect::ALL.into_iter().find(|e| e.info().live_key == ch) {
+                    controls.toggle(e);
                 }
                 Action::None
             }

@@ -231,7 +231,7 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
 
     let keys = if a.no_keys { None } else { keys::Keys::start() };
     if keys.is_some() {
-        eprintln!("keys: {}", keys::HELP);
+        eprintln!("keys: {}", keys::help());
     }
     loop {
         if controls.finished.load(Ordering::Relaxed) {
@@ -273,10 +273,9 @@ pub fn status_line(
 ) -> String {
     let on: String = crate::model::Effect::ALL
         .iter()
-        .enumerate()
-        .map(|(k, e)| {
+        .map(|e| {
             if c.enabled(*e) {
-                keys::EFFECT_KEYS[k]
+                e.info().live_key
             } else {
                 '.'
             }

@@ -7,107 +7,130 @@
 
 use std::fmt;
 
-/// One switchable physical effect.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Effect {
+/// What an effect acts on: the data a model must have for it to change the simulation
+/// ([`crate::model::Speaker::has_effect_data`] answers per model).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Owns {
+    /// A curve over displacement (its preset section and model.json key).
+    Curve(&'static str),
+    /// A curve over current (its preset section).
+    CurrentCurve(&'static str),
+    /// The slopes of other curves (no data of its own).
+    SlopesOf(&'static [&'static str]),
+    /// The enclosure's air (a box, not an infinite baffle).
+    Enclosure,
+    /// The radiation path (every model has it).
+    Radiation,
+    /// The thermal circuit's temperature coefficient of Re.
+    Thermal,
+    /// Extra state variables: the creep elements.
+    CreepElements,
+}
+
+/// Everything the layers read about one effect, from the one table in this file
+/// ([`Effect::info`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EffectInfo {
+    /// Short key used on the command line, in files and in the plugin's parameter id
+    /// (`s_` + key, frozen).
+    pub key: &'static str,
+    /// Label for plots and reports.
+    pub label: &'static str,
+    /// Other spellings [`Effect::from_key`] accepts.
+    pub aliases: &'static [&'static str],
+    /// The key that toggles it in `voicecoil play`.
+    pub live_key: char,
+    /// What it acts on.
+    pub owns: Owns,
+}
+
+/// The catalogue: one line per effect generates the enum, [`Effect::ALL`],
+/// [`EFFECT_COUNT`] and the table [`Effect::info`] reads. Adding an effect starts here
+/// (docs/adding-an-effect.md lists the rest; `tests/effect_registry.rs` fails while a
+/// layer does not know it).
+macro_rules! catalogue {
+    ($( $(#[$doc:meta])* $name:ident => $key:literal, $label:literal, [$($alias:literal),*],
+        $live:literal, $owns:expr; )*) => {
+        /// One switchable physical effect.
+        #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum Effect {
+            $( $(#[$doc])* $name, )*
+        }
+
+        /// Number of effects in the catalogue.
+        pub const EFFECT_COUNT: usize = [$($key),*].len();
+
+        impl Effect {
+            /// Every effect, in catalogue order.
+            pub const ALL: [Effect; EFFECT_COUNT] = [$(Effect::$name),*];
+
+            const INFO: [EffectInfo; EFFECT_COUNT] = [$(EffectInfo {
+                key: $key,
+                label: $label,
+                aliases: &[$($alias),*],
+                live_key: $live,
+                owns: $owns,
+            }),*];
+        }
+    };
+}
+
+catalogue! {
     /// Force factor `Bl(x)`.
-    Bl,
+    Bl => "bl", "Bl(x)", [], '1', Owns::Curve("bl");
     /// Suspension stiffness `Kms(x)`.
-    Kms,
+    Kms => "kms", "Kms(x)", ["cms"], '2', Owns::Curve("kms");
     /// Voice-coil inductance `Le(x)`.
-    Le,
+    Le => "le", "Le(x)", [], '3', Owns::Curve("le");
     /// Para-inductance `L2(x)`.
-    L2,
+    L2 => "l2", "L2(x)", [], '4', Owns::Curve("l2");
     /// Eddy-current resistance `R2(x)`.
-    R2,
+    R2 => "r2", "R2(x)", [], '5', Owns::Curve("r2");
     /// Flux modulation `bf(x)`: force factor `Bl(x) + bf(x)·i` in the force (paper eq. 1).
-    FluxModulation,
+    FluxModulation => "bf", "flux modulation bf(x)", ["flux", "flux_modulation"], '6',
+        Owns::Curve("bf");
     /// Reluctance force `½·i²·Le'(x) + ½·i2²·L2'(x)` (paper eq. 2, sign per model.md), from
     /// the slopes of the Le(x), L2(x) curves whatever the strengths of Le and L2.
-    Reluctance,
+    Reluctance => "reluctance", "reluctance force", ["reluctance_force"], '7',
+        Owns::SlopesOf(&["le", "l2"]);
     /// Adiabatic air compression in the enclosure (and the rear chamber of a band-pass).
-    BoxCompression,
+    BoxCompression => "box", "box air compression", ["adiabatic", "air"], '8', Owns::Enclosure;
     /// Doppler: the radiated pressure delayed by `−x(t)/c`.
-    Doppler,
+    Doppler => "doppler", "Doppler", [], '9', Owns::Radiation;
     /// Voice-coil heating: `Re(T) = Re·(1 + α·ΔTv)` from the two-node thermal circuit.
-    Heating,
+    Heating => "thermal", "voice-coil heating", ["heating", "temperature"], '0', Owns::Thermal;
     /// Suspension creep: visco-elastic elements in series with the suspension.
-    Creep,
+    Creep => "creep", "suspension creep", [], 'c', Owns::CreepElements;
     /// Inductance versus current `Le(x, i) = Le(x)·g(i)` (what Klippel's LSI reports as
     /// L(i)), energy-consistent: flux linkage `ψ = Le(x)·g(i)·i` (secant reading), force from
     /// the co-energy.
-    LeCurrent,
+    LeCurrent => "le_i", "Le(i)", ["lei", "le(i)", "le_current"], 'i',
+        Owns::CurrentCurve("le_current");
 }
 
-/// Number of effects in the catalogue.
-pub const EFFECT_COUNT: usize = 12;
-
 impl Effect {
-    /// Every effect, in catalogue order.
-    pub const ALL: [Effect; EFFECT_COUNT] = [
-        Effect::Bl,
-        Effect::Kms,
-        Effect::Le,
-        Effect::L2,
-        Effect::R2,
-        Effect::FluxModulation,
-        Effect::Reluctance,
-        Effect::BoxCompression,
-        Effect::Doppler,
-        Effect::Heating,
-        Effect::Creep,
-        Effect::LeCurrent,
-    ];
+    /// The catalogue's entry for this effect.
+    #[inline]
+    pub fn info(self) -> &'static EffectInfo {
+        &Self::INFO[self as usize]
+    }
 
     /// Short key used on the command line and in files.
     pub fn key(self) -> &'static str {
-        match self {
-            Effect::Bl => "bl",
-            Effect::Kms => "kms",
-            Effect::Le => "le",
-            Effect::L2 => "l2",
-            Effect::R2 => "r2",
-            Effect::FluxModulation => "bf",
-            Effect::Reluctance => "reluctance",
-            Effect::BoxCompression => "box",
-            Effect::Doppler => "doppler",
-            Effect::Heating => "thermal",
-            Effect::Creep => "creep",
-            Effect::LeCurrent => "le_i",
-        }
+        self.info().key
     }
 
     /// Label for plots and reports.
     pub fn label(self) -> &'static str {
-        match self {
-            Effect::Bl => "Bl(x)",
-            Effect::Kms => "Kms(x)",
-            Effect::Le => "Le(x)",
-            Effect::L2 => "L2(x)",
-            Effect::R2 => "R2(x)",
-            Effect::FluxModulation => "flux modulation bf(x)",
-            Effect::Reluctance => "reluctance force",
-            Effect::BoxCompression => "box air compression",
-            Effect::Doppler => "Doppler",
-            Effect::Heating => "voice-coil heating",
-            Effect::Creep => "suspension creep",
-            Effect::LeCurrent => "Le(i)",
-        }
+        self.info().label
     }
 
-    /// Parses a key (also accepts a few aliases: `cms`, `flux`, `heating`, `adiabatic`).
+    /// Parses a key or one of its aliases (case and surrounding space ignored).
     pub fn from_key(key: &str) -> Option<Effect> {
         let k = key.trim().to_ascii_lowercase();
-        let alias = match k.as_str() {
-            "cms" => "kms",
-            "flux" | "flux_modulation" => "bf",
-            "heating" | "temperature" => "thermal",
-            "adiabatic" | "air" => "box",
-            "reluctance_force" => "reluctance",
-            "lei" | "le(i)" | "le_current" => "le_i",
-            other => other,
-        };
-        Effect::ALL.into_iter().find(|e| e.key() == alias)
+        Effect::ALL
+            .into_iter()
+            .find(|e| e.key() == k || e.info().aliases.contains(&k.as_str()))
     }
 
     /// Index of the effect in [`Effect::ALL`].
