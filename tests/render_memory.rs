@@ -13,7 +13,7 @@ use voicecoil::measurement::{
     frame_values, rendered_setup, Bundle, BundleWriter, Quantity, FRAME_QUANTITIES,
 };
 use voicecoil::model::{Speaker, Strengths};
-use voicecoil::stimulus::Stimulus;
+use voicecoil::stimulus::{Stimulus, PINK_PERIOD};
 
 /// Live heap bytes and their peak since the last [`measure`] began (all threads).
 struct Counting;
@@ -65,14 +65,29 @@ fn speaker() -> Speaker {
 /// The render of `voicecoil render --stimulus "sine 70Hz 15V" --oversampling 1` into a bundle
 /// at `out`; returns the frames written.
 fn stream_to_bundle(speaker: &Speaker, seconds: f64, out: &std::path::Path) -> usize {
-    let stim = Stimulus::parse("sine 70Hz 15V").unwrap();
+    stream_stimulus(
+        speaker,
+        "sine 70Hz 15V",
+        (seconds * FS as f64) as usize,
+        out,
+    )
+}
+
+/// [`stream_to_bundle`] of `total` samples of `stimulus`, taken as `render` takes it
+/// ([`Stimulus::samples`]).
+fn stream_stimulus(
+    speaker: &Speaker,
+    stimulus: &str,
+    total: usize,
+    out: &std::path::Path,
+) -> usize {
+    let stim = Stimulus::parse(stimulus).unwrap();
     let mut cfg = ProcessorConfig::new(FS as f64);
     cfg.oversampling = voicecoil::engine::Oversampling::Factor(1);
     cfg.propagation_delay = true;
     let mut p = Processor::new(speaker, &cfg).unwrap();
     p.set_strengths(Strengths::all());
     p.snap_controls();
-    let total = (seconds * FS as f64) as usize;
     let mut w = BundleWriter::create(
         out,
         "memory",
@@ -81,15 +96,8 @@ fn stream_to_bundle(speaker: &Speaker, seconds: f64, out: &std::path::Path) -> u
         &FRAME_QUANTITIES,
     )
     .unwrap();
-    let mut next = 0;
-    let source = |buf: &mut [f32]| {
-        let n = buf.len().min(total - next);
-        for (k, v) in buf[..n].iter_mut().enumerate() {
-            *v = stim.sample_at(FS as f64, next + k).unwrap();
-        }
-        next += n;
-        Ok::<usize, String>(n)
-    };
+    let mut samples = stim.samples(FS as f64, total);
+    let source = |buf: &mut [f32]| Ok::<usize, String>(samples.fill(buf));
     render_stream(&mut p, source, |_, frames| {
         frames
             .iter()
@@ -108,6 +116,27 @@ fn out_dir(name: &str) -> PathBuf {
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
+}
+
+/// Pink noise exists only as a whole period (one inverse FFT): one and a half periods take
+/// the heap of one (the period is held, not the signal; collecting the output would take
+/// 6 × 4 B per sample more), and the repeated half is the first half again.
+#[test]
+fn long_pink_noise_repeats_its_period_in_the_memory_of_one() {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let spk = speaker();
+    let d = out_dir("render_memory_pink");
+    let pink = "pink 3Vrms 20Hz..2kHz fade 0ms";
+    let p = PINK_PERIOD;
+    let (_, one) = measure(|| stream_stimulus(&spk, pink, p, &d.join("one.toml")));
+    let (n, more) = measure(|| stream_stimulus(&spk, pink, p + p / 2, &d.join("more.toml")));
+    assert_eq!(n, p + p / 2);
+    assert!(
+        more <= one + 16 * 1024,
+        "peak heap {more} B for 1.5 periods vs {one} B for one"
+    );
+    let volts = Stimulus::parse(pink).unwrap().render(FS as f64, p + 1000);
+    assert_eq!(volts[p..], volts[..1000]);
 }
 
 /// Ten times the duration, the same peak heap (within a few kilobytes of bookkeeping): a

@@ -15,7 +15,7 @@ use voicecoil::measurement::{
     FRAME_QUANTITIES,
 };
 use voicecoil::model::Speaker;
-use voicecoil::stimulus::Stimulus;
+use voicecoil::stimulus::{Samples, Stimulus};
 
 /// Which signal `--wav-only` writes.
 #[derive(ValueEnum, Clone, Copy, Debug)]
@@ -73,15 +73,8 @@ pub struct RenderArgs {
 
 /// Where the drive samples come from, block by block (V).
 enum Drive {
-    /// A formula of time ([`Stimulus::sample_at`]): sample `next` of `total`.
-    Formula {
-        stimulus: Stimulus,
-        rate_hz: f64,
-        next: usize,
-        total: usize,
-    },
-    /// A signal that exists only whole (pink noise), and the next sample to hand out.
-    Whole { volts: Vec<f32>, next: usize },
+    /// A stimulus, block by block in bounded memory ([`Stimulus::samples`]).
+    Stimulus(Samples),
     /// A WAV file, times `volts_per_unit`.
     Wav {
         reader: DriveWavReader,
@@ -93,25 +86,7 @@ impl Drive {
     /// Fills `out` with the next samples; returns how many (fewer only at the end).
     fn fill(&mut self, out: &mut [f32]) -> Result<usize, String> {
         match self {
-            Drive::Formula {
-                stimulus,
-                rate_hz,
-                next,
-                total,
-            } => {
-                let n = out.len().min(*total - *next);
-                for (k, o) in out[..n].iter_mut().enumerate() {
-                    *o = stimulus.sample_at(*rate_hz, *next + k).unwrap_or(0.0);
-                }
-                *next += n;
-                Ok(n)
-            }
-            Drive::Whole { volts, next } => {
-                let n = out.len().min(volts.len() - *next);
-                out[..n].copy_from_slice(&volts[*next..*next + n]);
-                *next += n;
-                Ok(n)
-            }
+            Drive::Stimulus(samples) => Ok(samples.fill(out)),
             Drive::Wav {
                 reader,
                 volts_per_unit,
@@ -237,21 +212,7 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         (Some(stimulus), _) => {
             let total = (a.seconds * rate as f64).round() as usize;
             let what = a.stimulus.clone().unwrap_or_default();
-            let rate_hz = rate as f64;
-            let drive = if stimulus.sample_at(rate_hz, 0).is_some() {
-                Drive::Formula {
-                    stimulus,
-                    rate_hz,
-                    next: 0,
-                    total,
-                }
-            } else {
-                Drive::Whole {
-                    volts: stimulus.render(rate_hz, total),
-                    next: 0,
-                }
-            };
-            (drive, what)
+            (Drive::Stimulus(stimulus.samples(rate as f64, total)), what)
         }
         (None, Some(reader)) => {
             let path = a.input.as_deref().unwrap_or(std::path::Path::new(""));

@@ -3,6 +3,10 @@
 //! Text form (command line): `sine 70Hz 15V`, `two-tone 20Hz@8V 1kHz@4V`,
 //! `pink 3Vrms 20Hz..2kHz`, `silence`; amplitudes are peak volts unless written `Vrms`.
 //! A raised-cosine fade-in (default 50 ms, `fade 0ms` to disable) avoids a start transient.
+//!
+//! Pink noise longer than [`PINK_PERIOD`] samples is periodic: its first period repeats (as
+//! the periodic noise of measurement systems), so that a long render holds one period
+//! (8 MB), not the whole signal. [`Stimulus::samples`] hands any stimulus out block by block.
 
 use realfft::RealFftPlanner;
 use std::f64::consts::PI;
@@ -206,31 +210,48 @@ impl Stimulus {
         check_peak(peak_v)
     }
 
-    /// `n` samples at `sample_rate_hz` (V). Allocates.
+    /// `n` samples at `sample_rate_hz` (V): what [`Stimulus::samples`] hands out, collected.
+    /// Allocates.
     pub fn render(&self, sample_rate_hz: f64, n: usize) -> Vec<f32> {
-        if let Signal::Pink {
-            rms_v,
-            lo_hz,
-            hi_hz,
-            seed,
-        } = &self.signal
-        {
-            let mut out = pink(n, sample_rate_hz, *lo_hz, *hi_hz, *rms_v, *seed);
-            let fade = self.fade_samples(sample_rate_hz);
-            for (k, v) in out.iter_mut().take(fade).enumerate() {
-                *v *= fade_gain(k, fade);
-            }
-            return out.into_iter().map(|v| v as f32).collect();
+        let mut out = vec![0.0; n];
+        self.samples(sample_rate_hz, n).fill(&mut out);
+        out
+    }
+
+    /// The first `n` samples at `sample_rate_hz`, to be taken block by block
+    /// ([`Samples::fill`]) in bounded memory: a formula of time is evaluated per sample; pink
+    /// noise holds one period of at most [`PINK_PERIOD`] samples. Allocates (pink noise: its
+    /// period and one inverse FFT of it).
+    pub fn samples(&self, sample_rate_hz: f64, n: usize) -> Samples {
+        let source = match &self.signal {
+            Signal::Pink {
+                rms_v,
+                lo_hz,
+                hi_hz,
+                seed,
+            } => Source::Period(pink(
+                n.min(PINK_PERIOD),
+                sample_rate_hz,
+                *lo_hz,
+                *hi_hz,
+                *rms_v,
+                *seed,
+            )),
+            _ => Source::Formula(self.clone()),
+        };
+        Samples {
+            source,
+            rate_hz: sample_rate_hz,
+            fade: self.fade_samples(sample_rate_hz),
+            next: 0,
+            total: n,
         }
-        (0..n)
-            .map(|k| self.sample_at(sample_rate_hz, k).unwrap_or(0.0))
-            .collect()
     }
 
     /// Sample `k` (V) at `sample_rate_hz`, fade-in applied, equal to `render(..)[k]`, for the
     /// signals that are a formula of time (sine, two-tone, silence), so that a long signal can
     /// be produced block by block in bounded memory. `None` for pink noise, which exists only
-    /// as a whole (one inverse FFT over its length).
+    /// as a whole period (one inverse FFT; [`Stimulus::samples`] hands it out).
     pub fn sample_at(&self, sample_rate_hz: f64, k: usize) -> Option<f32> {
         let t = k as f64 / sample_rate_hz;
         let v = match &self.signal {
@@ -251,6 +272,53 @@ impl Stimulus {
     /// Length of the fade-in (samples).
     fn fade_samples(&self, sample_rate_hz: f64) -> usize {
         (self.fade_in_s * sample_rate_hz).round() as usize
+    }
+}
+
+/// Samples of pink noise after which it repeats (2^20: 21.8 s at 48 kHz, 0.05 Hz between its
+/// spectral lines).
+pub const PINK_PERIOD: usize = 1 << 20;
+
+/// A stimulus handed out block by block ([`Stimulus::samples`]).
+pub struct Samples {
+    source: Source,
+    rate_hz: f64,
+    fade: usize,
+    next: usize,
+    total: usize,
+}
+
+enum Source {
+    /// A formula of time ([`Stimulus::sample_at`]).
+    Formula(Stimulus),
+    /// One period of a signal that exists only whole (pink noise), before the fade-in.
+    Period(Vec<f64>),
+}
+
+impl Samples {
+    /// Fills `out` with the next samples (V); returns how many (fewer only at the end).
+    pub fn fill(&mut self, out: &mut [f32]) -> usize {
+        let n = out.len().min(self.total - self.next);
+        for (k, o) in (self.next..).zip(&mut out[..n]) {
+            *o = match &self.source {
+                Source::Formula(s) => s.sample_at(self.rate_hz, k).unwrap_or(0.0),
+                Source::Period(p) => {
+                    let v = p[k % p.len()];
+                    (if k < self.fade {
+                        v * fade_gain(k, self.fade)
+                    } else {
+                        v
+                    }) as f32
+                }
+            };
+        }
+        self.next += n;
+        n
+    }
+
+    /// Samples still to come.
+    pub fn remaining(&self) -> usize {
+        self.total - self.next
     }
 }
 
