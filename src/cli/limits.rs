@@ -53,7 +53,7 @@ pub fn run(args: &LimitsArgs) -> Result<(), String> {
         println!("{line}");
     }
     if let Some(path) = &args.out {
-        voicecoil::report::table::ensure_parent(path)?;
+        voicecoil::report::table::ensure_parent(path).map_err(|e| e.to_string())?;
         let doc = serde_json::json!({ "speaker": spk.name(), "limits": list, "xmax": limits::xmax(&list) });
         let text = serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?;
         super::compare::write_file(path, &text)?;

@@ -91,7 +91,7 @@ impl Drive {
                 reader,
                 volts_per_unit,
             } => {
-                let n = reader.fill(out)?;
+                let n = reader.fill(out).map_err(|e| e.to_string())?;
                 out[..n].iter_mut().for_each(|v| *v *= *volts_per_unit);
                 Ok(n)
             }
@@ -193,7 +193,7 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
             if !a.drive_volts.is_finite() {
                 return Err("--drive-volts must be finite".into());
             }
-            Some(DriveWavReader::open(path)?)
+            Some(DriveWavReader::open(path).map_err(|e| e.to_string())?)
         }
         _ => None,
     };

@@ -170,7 +170,7 @@ pub fn run(args: &SmallSignalArgs) -> Result<(), String> {
             .iter()
             .find(|f| f.variant == variant)
             .ok_or("internal: variant not fitted")?;
-        voicecoil::report::table::ensure_parent(path)?;
+        voicecoil::report::table::ensure_parent(path).map_err(|e| e.to_string())?;
         super::compare::write_file(path, &preset_fragment(chosen, &data.source))?;
         println!("\nwrote {} ({})", path.display(), variant.label());
     }

@@ -246,10 +246,10 @@ pub fn write_outputs(
     figures: &[figures::Figure],
     plots: bool,
 ) -> Result<Vec<(String, String)>, String> {
-    table::ensure_parent(stem)?;
+    table::ensure_parent(stem).map_err(|e| e.to_string())?;
     let with_ext = |ext: &str| PathBuf::from(format!("{}.{ext}", stem.display()));
-    table::write_csv(table_data, &with_ext("csv"))?;
-    table::write_json(table_data, meta, &with_ext("json"))?;
+    table::write_csv(table_data, &with_ext("csv")).map_err(|e| e.to_string())?;
+    table::write_json(table_data, meta, &with_ext("json")).map_err(|e| e.to_string())?;
     let mut svgs = Vec::new();
     if plots {
         for fig in figures {

@@ -140,7 +140,8 @@ fn decode_input(a: &PlayArgs, rate_hz: f64) -> Result<(Vec<f32>, f64), String> {
             Ok((stim.render(rate_hz, n), a.drive_volts.unwrap_or(1.0)))
         }
         (None, Some(path)) => {
-            let (samples, wav_rate, _ch) = crate::measurement::read_drive_wav(path)?;
+            let (samples, wav_rate, _ch) =
+                crate::measurement::read_drive_wav(path).map_err(|e| e.to_string())?;
             Ok((
                 resample_linear(&samples, f64::from(wav_rate), rate_hz),
                 a.drive_volts.unwrap_or(8.0),

@@ -105,3 +105,34 @@ pub struct WavWriteError {
     /// Why.
     pub reason: String,
 }
+
+/// A file that could not be read or written, or whose content was refused: the file and why.
+/// The error of the library's readers and writers outside bundles (drive WAVs, tables,
+/// small-signal exports).
+#[derive(Clone, Debug, PartialEq, Eq, Error)]
+#[error("{}: {reason}", .path.display())]
+pub struct FileError {
+    /// The file (or folder).
+    pub path: PathBuf,
+    /// What went wrong, naming the field or sample where there is one.
+    pub reason: String,
+}
+
+impl FileError {
+    /// `path` and a reason.
+    pub fn new(path: &Path, reason: impl std::fmt::Display) -> FileError {
+        FileError {
+            path: path.to_path_buf(),
+            reason: reason.to_string(),
+        }
+    }
+}
+
+impl From<super::atomic::AtomicWriteError> for FileError {
+    fn from(e: super::atomic::AtomicWriteError) -> FileError {
+        FileError {
+            path: e.path,
+            reason: format!("cannot write: {}", e.reason),
+        }
+    }
+}

@@ -1,6 +1,7 @@
 //! Engine output ⇄ bundle: every signal the model predicts, ready to write or compare; and the
 //! drive WAV of `render --input`, whole or block by block.
 
+use super::error::FileError;
 use std::fs::File;
 use std::io::BufReader;
 
@@ -72,9 +73,9 @@ pub struct DriveWavReader {
 
 impl DriveWavReader {
     /// Opens `path` (reads the header only).
-    pub fn open(path: &std::path::Path) -> Result<DriveWavReader, String> {
+    pub fn open(path: &std::path::Path) -> Result<DriveWavReader, FileError> {
         let reader = hound::WavReader::open(path)
-            .map_err(|e| format!("{}: cannot read WAV: {e}", path.display()))?;
+            .map_err(|e| FileError::new(path, format!("cannot read WAV: {e}")))?;
         let spec = reader.spec();
         let int_scale = match spec.sample_format {
             hound::SampleFormat::Float => None,
@@ -107,7 +108,7 @@ impl DriveWavReader {
     }
 
     /// The next sample of the file, normalised; `None` at the end.
-    fn next_sample(&mut self) -> Result<Option<f32>, String> {
+    fn next_sample(&mut self) -> Result<Option<f32>, FileError> {
         let path = &self.path;
         let v = match self.int_scale {
             None => self.reader.samples::<f32>().next().transpose(),
@@ -118,14 +119,13 @@ impl DriveWavReader {
                 .transpose()
                 .map(|o| o.map(|v| v as f32 * s)),
         }
-        .map_err(|e| format!("{}: {e}", path.display()))?;
+        .map_err(|e| FileError::new(path, e))?;
         if let Some(v) = v {
             if !v.is_finite() {
                 let k = self.read;
-                return Err(format!(
-                    "{}: sample {k} (frame {}) is not finite",
-                    path.display(),
-                    k / self.channels
+                return Err(FileError::new(
+                    path,
+                    format!("sample {k} (frame {}) is not finite", k / self.channels),
                 ));
             }
             self.read += 1;
@@ -135,7 +135,7 @@ impl DriveWavReader {
 
     /// Fills `out` with the next mono frames; returns how many (fewer than `out.len()` only
     /// at the end of the file).
-    pub fn fill(&mut self, out: &mut [f32]) -> Result<usize, String> {
+    pub fn fill(&mut self, out: &mut [f32]) -> Result<usize, FileError> {
         let ch = self.channels;
         for (n, o) in out.iter_mut().enumerate() {
             let mut sum = 0.0f32;
@@ -155,7 +155,7 @@ impl DriveWavReader {
 /// A WAV for use as drive signal, whole ([`DriveWavReader`] read to the end; the memory
 /// follows the samples actually read, not the length the header claims). Returns the samples,
 /// the sample rate and the number of channels that were mixed.
-pub fn read_drive_wav(path: &std::path::Path) -> Result<(Vec<f32>, u32, u16), String> {
+pub fn read_drive_wav(path: &std::path::Path) -> Result<(Vec<f32>, u32, u16), FileError> {
     let mut r = DriveWavReader::open(path)?;
     let mut mono = Vec::new();
     let mut block = [0.0f32; 4096];

@@ -17,7 +17,7 @@ mod stream;
 mod wav;
 
 pub use bundle::{Bundle, Setup, SignalData};
-pub use error::{BundleError, Problem, WavWriteError};
+pub use error::{BundleError, FileError, Problem, WavWriteError};
 pub use frames::{
     bundle_from_frames, frame_values, read_drive_wav, rendered_setup, DriveWavReader,
     FRAME_QUANTITIES,

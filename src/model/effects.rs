@@ -202,7 +202,7 @@ impl Strengths {
     }
 
     /// Parses `"all"`, `"none"` or a comma-separated list of effect keys (`"bl,kms,le"`).
-    pub fn parse_list(list: &str) -> Result<Strengths, String> {
+    pub fn parse_list(list: &str) -> Result<Strengths, UnknownEffect> {
         let list = list.trim();
         match list.to_ascii_lowercase().as_str() {
             "all" => return Ok(Strengths::all()),
@@ -218,7 +218,7 @@ impl Strengths {
     }
 
     /// Switches off every effect named in a comma-separated list.
-    pub fn without_list(mut self, list: &str) -> Result<Strengths, String> {
+    pub fn without_list(mut self, list: &str) -> Result<Strengths, UnknownEffect> {
         for key in list.split(',').filter(|k| !k.trim().is_empty()) {
             let e = Effect::from_key(key).ok_or_else(|| unknown_effect(key))?;
             self.set(e, 0.0);
@@ -227,13 +227,23 @@ impl Strengths {
     }
 }
 
-fn unknown_effect(key: &str) -> String {
+/// A name in an effect list that is no effect's key or alias; the message lists the keys.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("unknown effect `{key}` (known: {}, or all / none)", known_keys())]
+pub struct UnknownEffect {
+    /// The name as written (trimmed).
+    pub key: String,
+}
+
+fn known_keys() -> String {
     let known: Vec<&str> = Effect::ALL.iter().map(|e| e.key()).collect();
-    format!(
-        "unknown effect `{}` (known: {}, or all / none)",
-        key.trim(),
-        known.join(", ")
-    )
+    known.join(", ")
+}
+
+fn unknown_effect(key: &str) -> UnknownEffect {
+    UnknownEffect {
+        key: key.trim().to_string(),
+    }
 }
 
 #[cfg(test)]
@@ -258,9 +268,9 @@ mod tests {
         let w = Strengths::all().without_list("doppler").unwrap();
         assert_eq!(w.get(Effect::Doppler), 0.0);
         assert_eq!(w.get(Effect::Bl), 1.0);
-        assert!(Strengths::parse_list("bl,nonsense")
-            .unwrap_err()
-            .contains("nonsense"));
+        let e = Strengths::parse_list("bl,nonsense").unwrap_err();
+        assert_eq!(e.key, "nonsense");
+        assert!(e.to_string().contains("le_i"), "the message lists the keys: {e}");
     }
 
     #[test]

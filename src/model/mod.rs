@@ -7,7 +7,7 @@ pub mod preset;
 pub mod speaker;
 
 pub use curve::Curve;
-pub use effects::{Effect, EffectInfo, Owns, Strengths, EFFECT_COUNT};
+pub use effects::{Effect, EffectInfo, Owns, Strengths, UnknownEffect, EFFECT_COUNT};
 pub use preset::PresetError;
 pub use speaker::{
     Chamber, Creep, CreepElement, CreepForm, Enclosure, Invalid, Port, Speaker, Thermal,

@@ -5,6 +5,7 @@ use std::path::Path;
 
 use crate::analysis::sweep::{Row, SweepTable};
 use crate::measurement::atomic::{self, Staged};
+use crate::measurement::FileError;
 
 /// Column header of the CSV files.
 pub const CSV_HEADER: &str =
@@ -41,32 +42,35 @@ pub fn csv_line(row: &Row) -> String {
     )
 }
 
-fn io_err(path: &Path, e: std::io::Error) -> String {
-    format!("{}: {e}", path.display())
+fn io_err(path: &Path, e: std::io::Error) -> FileError {
+    FileError::new(path, e)
 }
 
 /// Writes the rows of `table` as CSV to `path` (atomically: an older file stays intact if
 /// the write fails).
-pub fn write_csv(table: &SweepTable, path: &Path) -> Result<(), String> {
-    let mut w = Staged::create(path).map_err(|e| e.to_string())?;
+pub fn write_csv(table: &SweepTable, path: &Path) -> Result<(), FileError> {
+    let mut w = Staged::create(path)?;
     writeln!(w, "{CSV_HEADER}").map_err(|e| io_err(path, e))?;
     for r in &table.rows {
         writeln!(w, "{}", csv_line(r)).map_err(|e| io_err(path, e))?;
     }
-    w.commit().map_err(|e| e.to_string())
+    Ok(w.commit()?)
 }
 
 /// Writes `{ "meta": meta, "outcomes": […], "rows": […] }` to `path` (non-finite numbers
 /// become `null`), atomically.
-pub fn write_json(table: &SweepTable, meta: &serde_json::Value, path: &Path) -> Result<(), String> {
+pub fn write_json(
+    table: &SweepTable,
+    meta: &serde_json::Value,
+    path: &Path,
+) -> Result<(), FileError> {
     let doc = serde_json::json!({ "meta": meta, "outcomes": table.outcomes, "rows": table.rows });
-    let text =
-        serde_json::to_string_pretty(&doc).map_err(|e| format!("{}: {e}", path.display()))?;
-    atomic::write(path, text).map_err(|e| e.to_string())
+    let text = serde_json::to_string_pretty(&doc).map_err(|e| FileError::new(path, e))?;
+    Ok(atomic::write(path, text)?)
 }
 
 /// Creates the parent folder of `path` if needed.
-pub fn ensure_parent(path: &Path) -> Result<(), String> {
+pub fn ensure_parent(path: &Path) -> Result<(), FileError> {
     match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => {
             std::fs::create_dir_all(dir).map_err(|e| io_err(dir, e))

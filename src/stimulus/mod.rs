@@ -101,9 +101,46 @@ fn tone(w: &str) -> Result<(f64, f64), String> {
     Ok((parse_freq(f)?, if rms { v * 2f64.sqrt() } else { v }))
 }
 
+/// Why a stimulus was refused.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum StimulusError {
+    /// The text form cannot be read: what is wrong and how to write it.
+    #[error("{0}")]
+    Syntax(String),
+    /// A frequency at or above the Nyquist frequency of the sample rate (it would alias, or a
+    /// pink band would be cut).
+    #[error(
+        "{what} {freq_hz} Hz is at or above the Nyquist frequency {nyquist_hz} Hz of the \
+         {sample_rate_hz} Hz sample rate (it would alias): raise --sample-rate"
+    )]
+    AboveNyquist {
+        /// Which frequency (e.g. "the first tone").
+        what: &'static str,
+        /// The frequency (Hz).
+        freq_hz: f64,
+        /// Half the sample rate (Hz).
+        nyquist_hz: f64,
+        /// The sample rate (Hz).
+        sample_rate_hz: f64,
+    },
+    /// A peak beyond the voltage at which the engine clips its input.
+    #[error(
+        "the drive peaks at {peak_v:e} V, beyond the {MAX_DRIVE_VOLTS:e} V at which the engine \
+         clips its input"
+    )]
+    Clips {
+        /// The stimulus's peak (V).
+        peak_v: f64,
+    },
+}
+
 impl Stimulus {
     /// Parses the text form (see the module docs).
-    pub fn parse(text: &str) -> Result<Stimulus, String> {
+    pub fn parse(text: &str) -> Result<Stimulus, StimulusError> {
+        Self::parse_words(text).map_err(StimulusError::Syntax)
+    }
+
+    fn parse_words(text: &str) -> Result<Stimulus, String> {
         let mut words: Vec<&str> = text.split_whitespace().collect();
         let mut fade_in_s = 0.05;
         if let Some(pos) = words.iter().position(|w| w.eq_ignore_ascii_case("fade")) {
@@ -174,16 +211,18 @@ impl Stimulus {
     /// Refuses what would not be the asked-for signal at `sample_rate_hz`: a tone at or above
     /// the Nyquist frequency (it would alias), a pink band reaching Nyquist (it would be cut,
     /// or silence), a peak beyond the engine's clipping level [`MAX_DRIVE_VOLTS`].
-    pub fn check(&self, sample_rate_hz: f64) -> Result<(), String> {
+    pub fn check(&self, sample_rate_hz: f64) -> Result<(), StimulusError> {
         let nyquist = sample_rate_hz / 2.0;
-        let below = |what: &str, f: f64| {
+        let below = |what: &'static str, f: f64| {
             if f < nyquist {
                 Ok(())
             } else {
-                Err(format!(
-                    "{what} {f} Hz is at or above the Nyquist frequency {nyquist} Hz of the \
-                     {sample_rate_hz} Hz sample rate (it would alias): raise --sample-rate"
-                ))
+                Err(StimulusError::AboveNyquist {
+                    what,
+                    freq_hz: f,
+                    nyquist_hz: nyquist,
+                    sample_rate_hz,
+                })
             }
         };
         let peak_v = match &self.signal {
@@ -331,14 +370,11 @@ fn fade_gain(k: usize, fade: usize) -> f64 {
 /// ([`crate::engine::processor::MAX_VOLTS`]).
 pub const MAX_DRIVE_VOLTS: f64 = crate::engine::processor::MAX_VOLTS;
 
-fn check_peak(peak_v: f64) -> Result<(), String> {
+fn check_peak(peak_v: f64) -> Result<(), StimulusError> {
     if peak_v.is_finite() && peak_v <= MAX_DRIVE_VOLTS {
         Ok(())
     } else {
-        Err(format!(
-            "the drive peaks at {peak_v:e} V, beyond the {MAX_DRIVE_VOLTS:e} V at which the \
-             engine clips its input"
-        ))
+        Err(StimulusError::Clips { peak_v })
     }
 }
 
