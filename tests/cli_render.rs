@@ -205,3 +205,49 @@ fn every_effects_option_lists_every_effect_key() {
         }
     }
 }
+
+/// `render --protect` (issue 15): the bundle's excursion stays within the limit where the
+/// bare render passes it twofold, the bundle has the stimulus's length (the look-ahead is
+/// compensated: a quiet start lines up sample for sample), and a bad setting is named.
+#[test]
+fn render_protect_holds_the_limit_in_the_bundle_and_names_a_bad_setting() {
+    let d = out_dir("render_protect");
+    let peak_x = |out: &Path| {
+        let b = Bundle::read(out).unwrap();
+        assert_eq!(b.len(), 3 * 48_000);
+        let x = b.signal(Quantity::Displacement).unwrap();
+        x.iter().fold(0.0f64, |m, v| m.max(v.abs()))
+    };
+    let args = ["--stimulus", "pink 12Vrms 20Hz..2kHz", "--seconds", "3"];
+    let bare = d.join("bare.toml");
+    let o = render("presets/driver-a.toml", &args, &bare);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let prot = d.join("protected.toml");
+    let mut with = args.to_vec();
+    with.extend(["--protect", "x=4mm"]);
+    let o = render("presets/driver-a.toml", &with, &prot);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("deepest gain reduction"));
+    assert!(peak_x(&bare) > 2.0 * 4e-3, "bare peak {}", peak_x(&bare));
+    assert!(
+        peak_x(&prot) <= 1.02 * 4e-3,
+        "protected peak {}",
+        peak_x(&prot)
+    );
+    // The voltage lines up with the stimulus: before the first reduction they are equal.
+    let v = |p: &Path| {
+        Bundle::read(p)
+            .unwrap()
+            .signal(Quantity::Voltage)
+            .unwrap()
+            .to_vec()
+    };
+    let (vb, vp) = (v(&bare), v(&prot));
+    assert_eq!(vb[..200], vp[..200]);
+    let mut bad = args.to_vec();
+    bad.extend(["--protect", "x=4mm,lookahead=500ms"]);
+    let o = render("presets/driver-a.toml", &bad, &d.join("bad.toml"));
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--protect") && e.contains("lookahead"), "{e}");
+}

@@ -9,6 +9,7 @@
 use super::common::{parse_oversampling, SpeakerArgs};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
+use voicecoil::engine::protect::{protected_source, ProtectSettings, Protector};
 use voicecoil::engine::{render_stream, Frame, Processor, ProcessorConfig};
 use voicecoil::measurement::{
     frame_values, rendered_setup, BundleWriter, DriveWavReader, ListeningWavWriter,
@@ -60,6 +61,11 @@ pub struct RenderArgs {
     /// Leave out the propagation delay r/c from the pressure.
     #[arg(long)]
     pub no_propagation_delay: bool,
+    /// Model-based protection of the drive (experimental: the limit is validated at the
+    /// default 10 ms look-ahead): `x=6mm[,dT=100K,lookahead=10ms,release=200ms,margin=0.97]`
+    /// (docs/protection.md); the look-ahead is compensated in the bundle.
+    #[arg(long)]
+    pub protect: Option<String>,
     /// Output: a bundle manifest (.toml), or with --wav-only a .wav.
     #[arg(long)]
     pub out: PathBuf,
@@ -70,6 +76,9 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "pressure")]
     pub signal: SignalChoice,
 }
+
+/// A source of drive blocks (V), as `render_stream` takes it.
+type BlockSource<'a> = dyn FnMut(&mut [f32]) -> Result<usize, String> + 'a;
 
 /// Where the drive samples come from, block by block (V).
 enum Drive {
@@ -171,6 +180,10 @@ impl Summary {
 pub fn run(a: &RenderArgs) -> Result<(), String> {
     let (speaker, strengths) = a.speaker.load()?;
     voicecoil::measurement::atomic::check_target(&a.out).map_err(|e| format!("--out: {e}"))?;
+    let protect = match &a.protect {
+        Some(text) => Some(ProtectSettings::parse(text).map_err(|e| format!("--protect: {e}"))?),
+        None => None,
+    };
     let stimulus = match (&a.stimulus, &a.input) {
         (Some(text), None) => {
             let stim = Stimulus::parse(text).map_err(|e| format!("--stimulus: {e}"))?;
@@ -241,7 +254,7 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
     // Every drive sample is checked as it streams in (NaN or beyond the engine's clip is
     // refused, naming the sample), as `render_checked` does for a drive held in memory.
     let mut read = 0usize;
-    let source = |buf: &mut [f32]| {
+    let checked = |buf: &mut [f32]| {
         let n = drive.fill(buf)?;
         if let Err(voicecoil::engine::EngineError::InvalidDrive { sample, volts }) =
             voicecoil::engine::check_drive(&buf[..n])
@@ -254,6 +267,17 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         }
         read += n;
         Ok(n)
+    };
+    let mut protector = match &protect {
+        Some(settings) => Some(
+            Protector::new(&speaker, strengths, rate as f64, settings)
+                .map_err(|e| format!("--protect: {e}"))?,
+        ),
+        None => None,
+    };
+    let source: Box<BlockSource<'_>> = match &mut protector {
+        Some(prot) => Box::new(protected_source(prot, checked)),
+        None => Box::new(checked),
     };
     if a.wav_only {
         let pick: fn(&Frame) -> f64 = match a.signal {
@@ -306,6 +330,13 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         w.finish(Some(note)).map_err(|e| e.to_string())?;
         summary.print(&speaker, rate, factor);
         println!("wrote {} (+ WAV beside it)", a.out.display());
+    }
+    if let Some(prot) = &protector {
+        println!(
+            "protection: deepest gain reduction {:.1} dB (look-ahead {:.1} ms, compensated)",
+            -20.0 * prot.min_gain().max(1e-12).log10(),
+            prot.latency_samples() as f64 * 1e3 / rate as f64
+        );
     }
     Ok(())
 }

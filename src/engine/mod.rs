@@ -18,6 +18,7 @@ pub mod lut;
 pub mod meters;
 pub mod oversample;
 pub mod processor;
+pub mod protect;
 pub mod render;
 pub mod smoothing;
 pub mod stability;

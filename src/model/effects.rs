@@ -270,7 +270,10 @@ mod tests {
         assert_eq!(w.get(Effect::Bl), 1.0);
         let e = Strengths::parse_list("bl,nonsense").unwrap_err();
         assert_eq!(e.key, "nonsense");
-        assert!(e.to_string().contains("le_i"), "the message lists the keys: {e}");
+        assert!(
+            e.to_string().contains("le_i"),
+            "the message lists the keys: {e}"
+        );
     }
 
     #[test]
