@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use voicecoil::engine::protect::{ProtectSettings, Protector};
 use voicecoil::engine::{Processor, ProcessorConfig};
 use voicecoil::model::{Speaker, Strengths};
 use voicecoil::stimulus::Stimulus;
@@ -25,26 +26,33 @@ fn play(args: &[&str], raw: &std::path::Path) -> std::process::Output {
         .expect("run voicecoil play")
 }
 
-#[test]
-fn play_writes_the_engine_output_to_the_device() {
-    let dir = std::env::temp_dir().join(format!("voicecoil-live-{}", std::process::id()));
+/// What `voicecoil play --preset presets/driver-b.toml --stimulus STIM --frames N --no-keys
+/// EXTRA…` delivered to the device: (rate, channels, format, interleaved samples, stderr).
+fn device_output(
+    stim: &str,
+    frames: usize,
+    extra: &[&str],
+) -> (f64, usize, String, Vec<f32>, String) {
+    let dir = std::env::temp_dir().join(format!(
+        "voicecoil-live-{}-{}",
+        std::process::id(),
+        extra.len()
+    ));
     std::fs::create_dir_all(&dir).unwrap();
     let raw = dir.join("out.raw");
-    let frames = 24_000usize;
-    let stim = "two-tone 20Hz@8V 1kHz@4V";
-    let out = play(
-        &[
-            "--preset",
-            "presets/driver-b.toml",
-            "--stimulus",
-            stim,
-            "--frames",
-            &frames.to_string(),
-            "--no-keys",
-        ],
-        &raw,
-    );
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let n = frames.to_string();
+    let mut args = vec![
+        "--preset",
+        "presets/driver-b.toml",
+        "--stimulus",
+        stim,
+        "--frames",
+        &n,
+        "--no-keys",
+    ];
+    args.extend_from_slice(extra);
+    let out = play(&args, &raw);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(out.status.success(), "play failed: {stderr}");
     // "stream: NAME | RATE Hz | CH ch | FORMAT | ..."
     let line = stderr
@@ -54,9 +62,9 @@ fn play_writes_the_engine_output_to_the_device() {
     let fields: Vec<&str> = line.split('|').map(str::trim).collect();
     let rate: f64 = fields[1].trim_end_matches(" Hz").parse().unwrap();
     let channels: usize = fields[2].trim_end_matches(" ch").parse().unwrap();
-    let format = fields[3];
+    let format = fields[3].to_string();
     let bytes = std::fs::read(&raw).expect("raw output file");
-    let samples: Vec<f32> = match format {
+    let samples: Vec<f32> = match format.as_str() {
         "F32" => bytes
             .chunks_exact(4)
             .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
@@ -72,16 +80,27 @@ fn play_writes_the_engine_output_to_the_device() {
         "only {} samples arrived",
         samples.len()
     );
+    std::fs::remove_dir_all(&dir).ok();
+    (rate, channels, format, samples, stderr)
+}
 
-    // The engine, run directly: the same stimulus at the device rate, default output scale.
+/// The engine run directly on `volts` (Driver B, every effect, default output scale), and
+/// the device's samples checked against it on every channel, then silence after the cap.
+fn assert_device_equals_engine(
+    volts: &[f32],
+    rate: f64,
+    channels: usize,
+    format: &str,
+    samples: &[f32],
+) {
+    let frames = volts.len();
     let speaker = Speaker::from_preset_file(&root().join("presets/driver-b.toml")).unwrap();
-    let volts = Stimulus::parse(stim).unwrap().render(rate, frames);
     let mut p = Processor::new(&speaker, &ProcessorConfig::new(rate)).unwrap();
     p.set_drive_gain(1.0);
     p.set_strengths(Strengths::all());
     p.snap_controls();
     let mut f = vec![Default::default(); frames];
-    p.process(&volts, &mut f);
+    p.process(volts, &mut f);
     let expect: Vec<f32> = f
         .iter()
         .map(|fr: &voicecoil::engine::Frame| (fr.pressure * 0.5).clamp(-1.0, 1.0) as f32)
@@ -101,7 +120,38 @@ fn play_writes_the_engine_output_to_the_device() {
     }
     // After the cap the stream carries silence.
     assert!(samples[frames * channels..].iter().all(|x| *x == 0.0));
-    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn play_writes_the_engine_output_to_the_device() {
+    let (frames, stim) = (24_000usize, "two-tone 20Hz@8V 1kHz@4V");
+    let (rate, channels, format, samples, _) = device_output(stim, frames, &[]);
+    let volts = Stimulus::parse(stim).unwrap().render(rate, frames);
+    assert_device_equals_engine(&volts, rate, channels, &format, &samples);
+}
+
+/// `play --protect`: the device gets the engine fed with the protection stage's output (the
+/// same stage run directly), and the status line reports the gain reduction.
+#[test]
+fn play_protect_puts_the_protection_stage_before_the_speaker() {
+    let (frames, stim) = (24_000usize, "two-tone 20Hz@8V 1kHz@4V");
+    let settings = "x=3mm";
+    let (rate, channels, format, samples, stderr) =
+        device_output(stim, frames, &["--protect", settings]);
+    let volts = Stimulus::parse(stim).unwrap().render(rate, frames);
+    let speaker = Speaker::from_preset_file(&root().join("presets/driver-b.toml")).unwrap();
+    let s = ProtectSettings::parse(settings).unwrap();
+    let mut stage = Protector::new(&speaker, Strengths::all(), rate, &s).unwrap();
+    let mut protected = vec![0.0f32; frames];
+    stage.process(&volts, &mut protected);
+    assert!(
+        stage.min_gain() < 0.9,
+        "the stage did not act: {}",
+        stage.min_gain()
+    );
+    assert_device_equals_engine(&protected, rate, channels, &format, &samples);
+    let last = stderr.rsplit('\r').next().unwrap_or("");
+    assert!(last.contains("| protection -"), "status: {last}");
 }
 
 #[test]

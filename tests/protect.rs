@@ -186,3 +186,26 @@ fn bad_settings_name_the_setting_and_the_plugin_form_clamps() {
     wild.validate().unwrap();
     assert_eq!(wild.lookahead_ms, MAX_LOOKAHEAD_MS);
 }
+
+#[test]
+fn switched_off_it_only_delays_and_switched_on_again_it_limits() {
+    let spk = common::preset("driver-a");
+    let drive = pink(12.0, 2.0);
+    let s = ProtectSettings::parse("x=4mm").unwrap();
+    let mut p = Protector::new(&spk, Strengths::all(), FS, &s).unwrap();
+    let l = p.latency_samples();
+    let mut out = vec![0.0f32; drive.len()];
+    p.set_enabled(false);
+    p.process(&drive, &mut out);
+    // Off from the start: the crossfade (20 ms) runs while nothing is limited yet (the first
+    // 30 ms stay under the limit), then the drive only goes through the delay.
+    assert_eq!(out[l..], drive[..drive.len() - l]);
+    assert_eq!(p.min_gain(), 1.0);
+    p.set_enabled(true);
+    p.process(&drive, &mut out);
+    assert!(
+        p.min_gain() < 0.5,
+        "on again, the gain stays at {}",
+        p.min_gain()
+    );
+}

@@ -37,6 +37,9 @@ pub const RELOWER_FLOOR: f64 = 0.6;
 /// How far ahead the thermal control projects the coil's predicted rise along its slope (s).
 pub const THERMAL_ANTICIPATION_S: f64 = 0.5;
 
+/// Crossfade of [`Protector::set_enabled`] (ms).
+pub const BYPASS_FADE_MS: f64 = 20.0;
+
 /// Longest look-ahead (ms).
 pub const MAX_LOOKAHEAD_MS: f64 = 100.0;
 
@@ -219,6 +222,11 @@ pub struct Protector {
     /// The predicted rise of the previous sample (K), and the host rate (Hz).
     last_rise_k: f64,
     sample_rate_hz: f64,
+    /// How much of the gain is applied (1 = protecting, 0 = bypassed, the drive only
+    /// delayed), moving toward `mix_target` by `mix_step` per sample.
+    mix: f64,
+    mix_target: f64,
+    mix_step: f64,
     frame: [super::Frame; 1],
 }
 
@@ -261,6 +269,9 @@ impl Protector {
             gain_min: 1.0,
             last_rise_k: 0.0,
             sample_rate_hz,
+            mix: 1.0,
+            mix_target: 1.0,
+            mix_step: 1.0 / (BYPASS_FADE_MS * 1e-3 * sample_rate_hz).max(1.0),
             frame: [super::Frame::default()],
         })
     }
@@ -278,6 +289,13 @@ impl Protector {
     /// The smallest gain sent out since the start or the last reset: the deepest reduction.
     pub fn min_gain(&self) -> f64 {
         self.gain_min
+    }
+
+    /// Switches the protection on or off while audio runs: off, the drive only goes through
+    /// the look-ahead delay (the latency stays, so nothing jumps); the change crossfades over
+    /// [`BYPASS_FADE_MS`]. The predictor keeps running either way. Never allocates.
+    pub fn set_enabled(&mut self, on: bool) {
+        self.mix_target = if on { 1.0 } else { 0.0 };
     }
 
     /// Returns to rest: no history, gain 1. Never allocates.
@@ -324,9 +342,17 @@ impl Protector {
             return 0.0;
         }
         let k = (n - self.look) % len;
-        self.gain_out = self.plan[k];
+        if self.mix != self.mix_target {
+            let d = (self.mix_target - self.mix).clamp(-self.mix_step, self.mix_step);
+            self.mix = (self.mix + d).clamp(0.0, 1.0);
+        }
+        self.gain_out = if self.mix == 1.0 {
+            self.plan[k]
+        } else {
+            1.0 - self.mix * (1.0 - self.plan[k])
+        };
         self.gain_min = self.gain_min.min(self.gain_out);
-        (self.plan[k] * self.drive[k]) as f32
+        (self.gain_out * self.drive[k]) as f32
     }
 
     /// The predicted excursion of sample `n − lat` is `1/ratio` too large: lower the gains

@@ -13,6 +13,10 @@ pub struct LiveControls {
     pub frames_done: AtomicU64,
     /// The callback reached the end of the input or the frame cap.
     pub finished: AtomicBool,
+    /// Whether the protection stage (if `play --protect` made one) is on.
+    protect_on: AtomicBool,
+    /// The protection's gain on the last sample sent out (written by the callback).
+    protect_gain_bits: AtomicU64,
 }
 
 impl LiveControls {
@@ -23,6 +27,8 @@ impl LiveControls {
             enabled: std::array::from_fn(|k| AtomicBool::new(strengths.get(Effect::ALL[k]) > 0.0)),
             frames_done: AtomicU64::new(0),
             finished: AtomicBool::new(false),
+            protect_on: AtomicBool::new(true),
+            protect_gain_bits: AtomicU64::new(1f64.to_bits()),
         }
     }
 
@@ -46,6 +52,27 @@ impl LiveControls {
     /// Flips `effect`.
     pub fn toggle(&self, effect: Effect) {
         self.enabled[effect.index()].fetch_xor(true, Ordering::Relaxed);
+    }
+
+    /// Whether the protection is on.
+    pub fn protect_on(&self) -> bool {
+        self.protect_on.load(Ordering::Relaxed)
+    }
+
+    /// Flips the protection.
+    pub fn toggle_protect(&self) {
+        self.protect_on.fetch_xor(true, Ordering::Relaxed);
+    }
+
+    /// The protection's last gain (0 … 1).
+    pub fn protect_gain(&self) -> f64 {
+        f64::from_bits(self.protect_gain_bits.load(Ordering::Relaxed))
+    }
+
+    /// Publishes the protection's gain (the callback).
+    pub fn set_protect_gain(&self, gain: f64) {
+        self.protect_gain_bits
+            .store(gain.to_bits(), Ordering::Relaxed);
     }
 
     /// Every strength (1 = on, 0 = off) as the callback should apply them.

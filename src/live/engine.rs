@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crate::engine::protect::Protector;
 use crate::engine::{Frame, Processor};
 use crate::model::{Effect, Strengths};
 
@@ -21,19 +22,26 @@ pub struct LiveEngine {
     applied_drive: f64,
     applied: Strengths,
     frames: Vec<Frame>,
+    /// The protection stage (`play --protect`), and its drive in and out (V), a chunk each.
+    protector: Option<Protector>,
+    volts: Vec<f32>,
+    protected: Vec<f32>,
     /// Digital output per pascal.
     pub output_per_pa: f64,
 }
 
 impl LiveEngine {
     /// `input`: samples in input units (volts for a stimulus at drive 1); `frame_cap`: stop
-    /// after this many frames. Allocates (call before the stream starts).
+    /// after this many frames; `protector`: a protection stage between the drive and the
+    /// speaker (the drive gain is then applied before it, since it predicts in volts).
+    /// Allocates (call before the stream starts).
     pub fn new(
         processor: Processor,
         input: Vec<f32>,
         frame_cap: usize,
         controls: Arc<LiveControls>,
         output_per_pa: f64,
+        protector: Option<Protector>,
     ) -> LiveEngine {
         let mut e = LiveEngine {
             processor,
@@ -44,9 +52,17 @@ impl LiveEngine {
             applied: controls.strengths(),
             controls,
             frames: vec![Frame::default(); MAX_CHUNK],
+            protector,
+            volts: vec![0.0; MAX_CHUNK],
+            protected: vec![0.0; MAX_CHUNK],
             output_per_pa,
         };
-        e.processor.set_drive_gain(e.applied_drive);
+        let gain = if e.protector.is_some() {
+            1.0
+        } else {
+            e.applied_drive
+        };
+        e.processor.set_drive_gain(gain);
         e.processor.set_strengths(e.applied);
         e.processor.snap_controls();
         e
@@ -60,8 +76,13 @@ impl LiveEngine {
     fn apply_controls(&mut self) {
         let d = self.controls.drive();
         if d != self.applied_drive {
-            self.processor.set_drive_gain(d);
+            if self.protector.is_none() {
+                self.processor.set_drive_gain(d);
+            }
             self.applied_drive = d;
+        }
+        if let Some(p) = &mut self.protector {
+            p.set_enabled(self.controls.protect_on());
         }
         let s = self.controls.strengths();
         for e in Effect::ALL {
@@ -87,8 +108,21 @@ impl LiveEngine {
             if n == 0 {
                 break;
             }
-            self.processor
-                .process(&self.input[self.pos..self.pos + n], &mut self.frames[..n]);
+            let input = &self.input[self.pos..self.pos + n];
+            match &mut self.protector {
+                Some(p) => {
+                    // The drive in volts (a drive change steps at a block edge), protected.
+                    let d = self.applied_drive as f32;
+                    for (v, u) in self.volts[..n].iter_mut().zip(input) {
+                        *v = u * d;
+                    }
+                    p.process(&self.volts[..n], &mut self.protected[..n]);
+                    self.controls.set_protect_gain(p.gain());
+                    self.processor
+                        .process(&self.protected[..n], &mut self.frames[..n]);
+                }
+                None => self.processor.process(input, &mut self.frames[..n]),
+            }
             for k in 0..n {
                 let y = (self.frames[k].pressure * self.output_per_pa).clamp(-1.0, 1.0) as f32;
                 let base = (written + k) * channels;

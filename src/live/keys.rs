@@ -15,7 +15,10 @@ pub fn help() -> String {
         .iter()
         .map(|e| format!("{} {}", e.info().live_key, e.key()))
         .collect();
-    format!("{}  | [ ] drive -/+1 dB | q quit", effects.join("  "))
+    format!(
+        "{}  | p protection | [ ] drive -/+1 dB | q quit",
+        effects.join("  ")
+    )
 }
 
 /// What a key asked for.
@@ -52,6 +55,10 @@ impl Keys {
         match k.code {
             KeyCode::Char('q') | KeyCode::Esc => Action::Quit,
             KeyCode::Char('c') if k.modifiers.contains(KeyModifiers::CONTROL) => Action::Quit,
+            KeyCode::Char('p') => {
+                controls.toggle_protect();
+                Action::None
+            }
             KeyCode::Char('[') => {
                 controls.set_drive(controls.drive() / 10f64.powf(1.0 / 20.0));
                 Action::None

@@ -59,6 +59,11 @@ pub struct PlayArgs {
     /// Do not read keys (also implied when stdin is not a terminal).
     #[arg(long)]
     pub no_keys: bool,
+    /// Model-based protection between the drive and the speaker (experimental; key `p`
+    /// toggles it): `x=6mm[,dT=100K,lookahead=10ms,release=200ms,margin=0.97]`
+    /// (docs/protection.md).
+    #[arg(long)]
+    pub protect: Option<String>,
 }
 
 fn device_name(d: &cpal::Device) -> String {
@@ -182,8 +187,27 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
     };
     let processor =
         Processor::new(&speaker, &ProcessorConfig::new(rate_hz)).map_err(|e| e.to_string())?;
+    let protector = match &a.protect {
+        Some(text) => {
+            let settings = crate::engine::protect::ProtectSettings::parse(text)
+                .map_err(|e| format!("--protect: {e}"))?;
+            Some(
+                crate::engine::protect::Protector::new(&speaker, strengths, rate_hz, &settings)
+                    .map_err(|e| format!("--protect: {e}"))?,
+            )
+        }
+        None => None,
+    };
+    let protecting = protector.is_some();
     let controls = Arc::new(LiveControls::new(drive, strengths));
-    let mut live = LiveEngine::new(processor, input, cap, controls.clone(), a.output_per_pa);
+    let mut live = LiveEngine::new(
+        processor,
+        input,
+        cap,
+        controls.clone(),
+        a.output_per_pa,
+        protector,
+    );
     let meters = live.meters();
     eprintln!(
         "stream: {} | {} Hz | {} ch | {:?} | latency {} samples",
@@ -246,17 +270,31 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
             std::thread::sleep(Duration::from_millis(20));
         }
         eprint!(
-            "\r{}",
-            status_line(&meters, &controls, speaker.xmax_m, rate_hz)
+            "\r{}{}",
+            status_line(&meters, &controls, speaker.xmax_m, rate_hz),
+            protect_status(&controls, protecting)
         );
     }
     drop(keys);
     drop(stream);
     eprintln!(
-        "\r{}",
-        status_line(&meters, &controls, speaker.xmax_m, rate_hz)
+        "\r{}{}",
+        status_line(&meters, &controls, speaker.xmax_m, rate_hz),
+        protect_status(&controls, protecting)
     );
     Ok(())
+}
+
+/// The protection's part of the status line (empty without `--protect`).
+fn protect_status(c: &LiveControls, protecting: bool) -> String {
+    match (protecting, c.protect_on()) {
+        (false, _) => String::new(),
+        (true, false) => "| protection off ".into(),
+        (true, true) => format!(
+            "| protection {:+5.1} dB ",
+            20.0 * c.protect_gain().max(1e-6).log10()
+        ),
+    }
 }
 
 fn meters_latency_hint(speaker: &Speaker, rate_hz: f64) -> usize {
