@@ -8,31 +8,13 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
 use voicecoil::engine::protect::{ProtectSettings, Protector, MAX_LOOKAHEAD_MS};
 use voicecoil::engine::{render_offline, ProcessorConfig};
 use voicecoil::model::{Speaker, Strengths};
 use voicecoil::stimulus::Stimulus;
 
-struct Counting;
-thread_local! {
-    static ARMED: Cell<bool> = const { Cell::new(false) };
-    static COUNT: Cell<usize> = const { Cell::new(0) };
-}
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ARMED.with(Cell::get) {
-            COUNT.with(|c| c.set(c.get() + 1));
-        }
-        System.alloc(l)
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        System.dealloc(p, l)
-    }
-}
 #[global_allocator]
-static ALLOC: Counting = Counting;
+static ALLOC: common::counting::Counting = common::counting::Counting;
 
 const FS: f64 = 48_000.0;
 
@@ -143,15 +125,15 @@ fn process_never_allocates_survives_nan_and_ignores_block_size() {
     let run = |block: usize| {
         let mut p = Protector::new(&spk, Strengths::all(), FS, &s).unwrap();
         let mut out = vec![0.0f32; drive.len()];
-        ARMED.with(|a| a.set(true));
-        for (i, o) in drive.chunks(block).zip(out.chunks_mut(block)) {
-            p.process(i, o);
-        }
-        ARMED.with(|a| a.set(false));
+        let n = common::counting::allocations(|| {
+            for (i, o) in drive.chunks(block).zip(out.chunks_mut(block)) {
+                p.process(i, o);
+            }
+        });
+        assert_eq!(n, 0, "process allocated (block size {block})");
         out
     };
     let reference = run(64);
-    assert_eq!(COUNT.with(Cell::get), 0, "process allocated");
     assert!(reference.iter().all(|v| v.is_finite()));
     for block in [1, 17, 511] {
         assert_eq!(run(block), reference, "block size {block}");

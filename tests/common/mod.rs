@@ -2,6 +2,8 @@
 //! small signal statistics.
 #![allow(dead_code)]
 
+pub mod counting;
+
 use std::path::PathBuf;
 use voicecoil::measurement::{Bundle, Quantity};
 use voicecoil::model::{Curve, Effect, Enclosure, Port, Speaker, Strengths, Thermal};
