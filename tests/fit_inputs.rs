@@ -301,11 +301,11 @@ fn a_fitted_preset_loads_back_as_the_same_model_and_nan_is_refused() {
     // A NaN anywhere is refused by name.
     let mut bad = s.clone();
     bad.xmax_m = Some(f64::NAN);
-    let e = preset_toml(&bad, &st, "nan").unwrap_err();
+    let e = preset_toml(&bad, &st, "nan").unwrap_err().to_string();
     assert!(e.contains("driver.xmax_mm"), "{e}");
     let mut bad = s.clone();
     bad.bl = Curve::polynomial(vec![7.0, f64::NAN], (-1e-3, 1e-3)).positive();
-    let e = preset_toml(&bad, &st, "nan").unwrap_err();
+    let e = preset_toml(&bad, &st, "nan").unwrap_err().to_string();
     assert!(e.contains("`bl`"), "{e}");
 }
 

@@ -474,7 +474,7 @@ fn importer_errors_name_file_and_field() {
     std::fs::create_dir_all(&dir).unwrap();
     let not_npz = dir.join("not.npz");
     std::fs::write(&not_npz, "hello").unwrap();
-    let e = read_npz(&not_npz).unwrap_err();
+    let e = read_npz(&not_npz).unwrap_err().to_string();
     assert!(e.contains("not.npz"), "{e}");
     let bad = dir.join("bad_lpm.txt");
     std::fs::write(
@@ -482,16 +482,16 @@ fn importer_errors_name_file_and_field() {
         "\"Magnitude of electric impedance Z(f)\"\t\t\t\n\"Measured\"\t\t\"Fitted\"\t\n\"Frequency [Hz]\"\t\"[Ohm]\"\t\"Frequency [Hz]\"\t\"[Ohm]\"\n1\t7\t1\t7\n2\tseven\t2\t7\n",
     )
     .unwrap();
-    let e = LpmExport::read(&bad).unwrap_err();
+    let e = LpmExport::read(&bad).unwrap_err().to_string();
     assert!(
         e.contains("bad_lpm.txt") && e.contains("line 5") && e.contains("Measured"),
         "{e}"
     );
     let ts = dir.join("ts.txt");
     std::fs::write(&ts, "fs = 60\nRec = 7\n").unwrap();
-    let e = KlippelTs::read(&ts).unwrap_err();
+    let e = KlippelTs::read(&ts).unwrap_err().to_string();
     assert!(e.contains("ts.txt") && e.contains("lec"), "{e}");
-    let e = read_lpm_dir(&dir.join("missing")).unwrap_err();
+    let e = read_lpm_dir(&dir.join("missing")).unwrap_err().to_string();
     assert!(e.contains("missing"), "{e}");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -2,7 +2,7 @@
 //! (`include_str!`), so the plugin reads no files at run time.
 
 use nice_plug::prelude::Enum;
-use voicecoil::model::Speaker;
+use voicecoil::model::{PresetError, Speaker};
 
 /// A bundled driver. The `#[id]`s are frozen (saved in host projects).
 #[derive(Enum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -52,9 +52,10 @@ impl PresetChoice {
         }
     }
 
-    /// Parses the bundled preset. Allocates; never call on the audio thread.
-    pub fn speaker(self) -> Result<Speaker, String> {
+    /// Parses the bundled preset (errors name the preset file and the field). Allocates;
+    /// never call on the audio thread.
+    pub fn speaker(self) -> Result<Speaker, PresetError> {
         let (text, origin) = self.source();
-        Speaker::from_preset_str(text, origin).map_err(|e| e.to_string())
+        Speaker::from_preset_str(text, origin)
     }
 }

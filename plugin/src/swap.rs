@@ -26,6 +26,8 @@ use crate::presets::PresetChoice;
 use crate::processor_config;
 use crossbeam_queue::ArrayQueue;
 use std::sync::Arc;
+use voicecoil::engine::EngineError;
+use voicecoil::model::PresetError;
 
 /// Crossfade time from the old engine set to the new one (ms), raised-cosine.
 pub const SWAP_FADE_MS: f64 = 20.0;
@@ -59,21 +61,43 @@ pub struct EngineSet {
     pub latency_samples: u32,
 }
 
+/// Why [`build_engine_set`] could not build a set: the bundled preset did not load, or the
+/// engine refused its model. Both name the preset file.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// The bundled preset did not load (the error names its file and field).
+    #[error(transparent)]
+    Preset(#[from] PresetError),
+    /// The engine refused the preset's model.
+    #[error("{preset}: {source}")]
+    Engine {
+        /// The preset file.
+        preset: &'static str,
+        /// The engine's reason.
+        #[source]
+        source: EngineError,
+    },
+}
+
 /// Builds an engine set. Allocates: never on the audio thread.
 pub fn build_engine_set(
     key: EngineKey,
     generation: u64,
     controls: Controls,
     mode: OutputMode,
-) -> Result<EngineSet, String> {
+) -> Result<EngineSet, BuildError> {
     let mut speaker = key.preset.speaker()?;
     speaker.enclosure = key.enclosure.enclosure(&speaker);
     let cfg = processor_config(f64::from(key.sample_rate_hz), key.quality);
     let mut channels = Vec::with_capacity(key.channels);
     for _ in 0..key.channels {
         channels.push(
-            ChannelEngine::new(&speaker, &cfg, controls, mode, key.max_block)
-                .map_err(|e| format!("{}: {e}", key.preset.source().1))?,
+            ChannelEngine::new(&speaker, &cfg, controls, mode, key.max_block).map_err(
+                |source| BuildError::Engine {
+                    preset: key.preset.source().1,
+                    source,
+                },
+            )?,
         );
     }
     let latency_samples = channels.first().map_or(0, |c| c.latency_samples() as u32);

@@ -74,7 +74,7 @@ impl ModelArgs {
 /// Read a measurement bundle as a recording (errors name manifest, field and file).
 pub fn load_recording(path: &Path) -> Result<Recording, String> {
     let b = Bundle::read(path).map_err(|e| e.to_string())?;
-    Recording::from_bundle(&b, &path.display().to_string())
+    Recording::from_bundle(&b, &path.display().to_string()).map_err(|e| e.to_string())
 }
 
 /// Read a measurement for `model`: an explicit `--mic-distance-m` replaces the bundle's

@@ -145,8 +145,16 @@ fn print_tables(data: &SmallSignalData, fits: &[Fitted], reference: Option<&Klip
 /// Runs `voicecoil small-signal`.
 pub fn run(args: &SmallSignalArgs) -> Result<(), String> {
     let (data, z_default, m_default) = match (&args.npz, &args.lpm_dir) {
-        (Some(p), _) => (read_npz(p)?, (20.0, 10_000.0), (20.0, 1000.0)),
-        (None, Some(d)) => (read_lpm_dir(d)?, (2.0, 1500.0), (5.0, 150.0)),
+        (Some(p), _) => (
+            read_npz(p).map_err(|e| e.to_string())?,
+            (20.0, 10_000.0),
+            (20.0, 1000.0),
+        ),
+        (None, Some(d)) => (
+            read_lpm_dir(d).map_err(|e| e.to_string())?,
+            (2.0, 1500.0),
+            (5.0, 150.0),
+        ),
         (None, None) => return Err("give --npz FILE or --lpm-dir DIR".into()),
     };
     let variant = Variant::from_key(&args.variant)
@@ -162,8 +170,9 @@ pub fn run(args: &SmallSignalArgs) -> Result<(), String> {
         .reference_ts
         .as_deref()
         .map(KlippelTs::read)
-        .transpose()?;
-    let fits = fit_all(&data, &opts)?;
+        .transpose()
+        .map_err(|e| e.to_string())?;
+    let fits = fit_all(&data, &opts).map_err(|e| e.to_string())?;
     print_tables(&data, &fits, reference.as_ref());
     if let Some(path) = &args.out {
         let chosen = fits

@@ -34,6 +34,15 @@ fn curve_section(out: &mut String, key: &str, unit: &str, c: &Curve) {
     }
 }
 
+/// A model [`preset_toml`] refused: one of its numbers is NaN or infinite, which the preset
+/// could not hold (nor the loader read back).
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("the fitted model has a non-finite `{field}`: no preset written")]
+pub struct NonFiniteField {
+    /// The preset field (`driver.xmax_mm`) or curve section (`bl`) that holds it.
+    pub field: &'static str,
+}
+
 /// The first non-finite number of the written text's fields, by name.
 fn first_non_finite(s: &Speaker) -> Option<&'static str> {
     let curve_ok = |c: &Curve| {
@@ -86,11 +95,9 @@ fn first_non_finite(s: &Speaker) -> Option<&'static str> {
 /// `note` goes into the preset's `note` field. Lossless: every curve is written in its own
 /// family (polynomial coefficients and range, or table knots), so the preset loads back as
 /// the same model. A non-finite number is refused, naming its field.
-pub fn preset_toml(s: &Speaker, st: &Strengths, note: &str) -> Result<String, String> {
+pub fn preset_toml(s: &Speaker, st: &Strengths, note: &str) -> Result<String, NonFiniteField> {
     if let Some(field) = first_non_finite(s) {
-        return Err(format!(
-            "the fitted model has a non-finite `{field}`: no preset written"
-        ));
+        return Err(NonFiniteField { field });
     }
     let mut out = String::new();
     let _ = writeln!(out, "# Written by voicecoil fit. SI units.");

@@ -283,7 +283,7 @@ impl Bundle {
         let mut wav = stage(&wav_path)?;
         let channels: Vec<&[f64]> = self.signals.iter().map(|s| s.data.as_slice()).collect();
         write_float_wav(&mut wav, self.sample_rate_hz, &channels)
-            .map_err(|e| fail("signal", &wav_path, Problem::Write(e)))?;
+            .map_err(|p| fail("signal", &wav_path, p))?;
         let quantities: Vec<Quantity> = self.quantities().collect();
         let doc = manifest_doc(
             &self.name,
@@ -295,7 +295,7 @@ impl Bundle {
         );
         let text = doc
             .to_toml()
-            .map_err(|e| fail("manifest", manifest, Problem::Write(e)))?;
+            .map_err(|e| fail("manifest", manifest, Problem::Write(e.to_string())))?;
         toml_file
             .write_all(text.as_bytes())
             .map_err(|e| fail("manifest", manifest, Problem::Write(e.to_string())))?;

@@ -111,8 +111,8 @@ impl ManifestDoc {
     }
 
     /// The manifest as TOML text.
-    pub fn to_toml(&self) -> Result<String, String> {
-        toml::to_string(self).map_err(|e| e.to_string())
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
     }
 }
 

@@ -3,10 +3,11 @@
 //! training and a held-out part; and the microphone distance of the setup.
 
 use crate::engine::Frame;
-use crate::measurement::{Bundle, Quantity};
+use crate::measurement::{Bundle, FileError, Quantity};
 use crate::model::Speaker;
 use serde::Serialize;
 use std::borrow::Cow;
+use std::path::Path;
 
 /// Where the microphone distance a simulation uses came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -128,28 +129,32 @@ pub struct Recording {
 impl Recording {
     /// From a bundle: voltage plus every response channel present.
     /// (A bundle read from disk is already validated: voltage present, lengths equal.)
-    pub fn from_bundle(b: &Bundle, origin: &str) -> Result<Recording, String> {
+    /// `origin` (the manifest) is the file errors name.
+    pub fn from_bundle(b: &Bundle, origin: &str) -> Result<Recording, FileError> {
+        let fail = |reason: String| FileError::new(Path::new(origin), reason);
         let voltage = b
             .signal(Quantity::Voltage)
-            .ok_or_else(|| format!("{origin}: the bundle has no voltage signal"))?
+            .ok_or_else(|| fail("the bundle has no voltage signal".into()))?
             .to_vec();
         let channels: Vec<(Channel, Vec<f64>)> = Channel::ALL
             .into_iter()
             .filter_map(|c| b.signal(c.quantity()).map(|d| (c, d.to_vec())))
             .collect();
         if channels.is_empty() {
-            return Err(format!(
-                "{origin}: the bundle has no response signal (current, displacement, velocity or pressure) to compare"
+            return Err(fail(
+                "the bundle has no response signal (current, displacement, velocity or pressure) \
+                 to compare"
+                    .into(),
             ));
         }
         for (c, d) in &channels {
             if d.len() != voltage.len() {
-                return Err(format!(
-                    "{origin}: signal {} has {} samples, voltage has {}",
+                return Err(fail(format!(
+                    "signal {} has {} samples, voltage has {}",
                     c.key(),
                     d.len(),
                     voltage.len()
-                ));
+                )));
             }
         }
         Ok(Recording {

@@ -108,15 +108,34 @@ pub(super) fn wav_beside(manifest: &Path) -> Result<(String, PathBuf), Problem> 
     Ok((wav_name, wav_path))
 }
 
+/// Why [`prepare_destination`] refused a destination; the caller names the destination.
+#[derive(Debug, thiserror::Error)]
+enum DestinationError {
+    /// The destination is a folder (`DIR/`, or an existing directory).
+    #[error("is a directory; give a file name")]
+    IsDirectory,
+    /// The folder it is in could not be created.
+    #[error("{}: {source}", .folder.display())]
+    CreateFolder {
+        /// The folder.
+        folder: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+}
+
 /// Refuses a destination that is a folder (`DIR/`, or an existing directory), and creates the
 /// folder it is in.
-fn prepare_destination(path: &Path) -> Result<(), String> {
+fn prepare_destination(path: &Path) -> Result<(), DestinationError> {
     let text = path.as_os_str().to_string_lossy();
     if path.is_dir() || text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) {
-        return Err("is a directory; give a file name".into());
+        return Err(DestinationError::IsDirectory);
     }
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(|e| format!("{}: {e}", parent.display()))?;
+        fs::create_dir_all(parent).map_err(|source| DestinationError::CreateFolder {
+            folder: parent.to_path_buf(),
+            source,
+        })?;
     }
     Ok(())
 }
@@ -169,7 +188,7 @@ impl BundleWriter {
         let (wav_name, wav_path) =
             wav_beside(manifest).map_err(|p| fail("manifest".into(), manifest, p))?;
         prepare_destination(manifest)
-            .map_err(|e| fail("manifest".into(), manifest, Problem::Write(e)))?;
+            .map_err(|e| fail("manifest".into(), manifest, Problem::Write(e.to_string())))?;
         let spec = WavSpec {
             channels: u16::try_from(quantities.len()).unwrap_or(u16::MAX),
             sample_rate: sample_rate_hz,
@@ -257,7 +276,9 @@ impl BundleWriter {
             file: self.manifest.clone(),
             problem: p,
         };
-        let text = doc.to_toml().map_err(|e| at_manifest(Problem::Write(e)))?;
+        let text = doc
+            .to_toml()
+            .map_err(|e| at_manifest(Problem::Write(e.to_string())))?;
         let mut manifest = Staged::beside(&self.manifest);
         fs::write(&manifest.temp, text).map_err(|e| at_manifest(Problem::Write(e.to_string())))?;
         self.wav
@@ -295,7 +316,7 @@ impl ListeningWavWriter {
         if sample_rate_hz == 0 {
             return Err(fail("sample rate is 0 Hz".into()));
         }
-        prepare_destination(path).map_err(fail)?;
+        prepare_destination(path).map_err(|e| fail(e.to_string()))?;
         let spec = WavSpec {
             channels: 1,
             sample_rate: sample_rate_hz,

@@ -79,28 +79,28 @@ pub(crate) fn read_wav(path: &Path) -> Result<WavData, Problem> {
 }
 
 /// Writes `channels` (all the same length) as one interleaved 32-bit float WAV into a staged
-/// file (the caller commits it).
+/// file (the caller commits it). Errors are [`Problem::Write`].
 pub(crate) fn write_float_wav(
     out: &mut Staged,
     sample_rate_hz: u32,
     channels: &[&[f64]],
-) -> Result<(), String> {
+) -> Result<(), Problem> {
+    let write_err = |e: hound::Error| Problem::Write(e.to_string());
     let spec = WavSpec {
-        channels: u16::try_from(channels.len()).map_err(|_| "too many channels".to_string())?,
+        channels: u16::try_from(channels.len())
+            .map_err(|_| Problem::Write("too many channels".into()))?,
         sample_rate: sample_rate_hz,
         bits_per_sample: 32,
         sample_format: SampleFormat::Float,
     };
     let frames = channels.first().map_or(0, |c| c.len());
-    let mut writer = WavWriter::new(out, spec).map_err(|e| e.to_string())?;
+    let mut writer = WavWriter::new(out, spec).map_err(write_err)?;
     for n in 0..frames {
         for c in channels {
-            writer
-                .write_sample(c[n] as f32)
-                .map_err(|e| e.to_string())?;
+            writer.write_sample(c[n] as f32).map_err(write_err)?;
         }
     }
-    writer.finalize().map_err(|e| e.to_string())
+    writer.finalize().map_err(write_err)
 }
 
 /// Peak level of a normalised listening file: -1 dBFS.

@@ -32,6 +32,42 @@ struct Edge {
     slope: f64,
 }
 
+/// Why table data (x values and curve values) cannot make a [`Curve::table`]. The caller
+/// (the preset reader) names the file and the field.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum TableError {
+    /// The two lists differ in length.
+    #[error("{xs} x values but {ys} curve values")]
+    LengthMismatch {
+        /// Number of x values.
+        xs: usize,
+        /// Number of curve values.
+        ys: usize,
+    },
+    /// Fewer than two points.
+    #[error("a table needs at least two points")]
+    TooFewPoints,
+    /// A NaN or an infinity.
+    #[error("non-finite number at position {position}")]
+    NonFinite {
+        /// Its position in the x values followed by the curve values (0-based).
+        position: usize,
+    },
+    /// An x value not above the one before it.
+    #[error(
+        "x values must increase strictly (x[{index}] = {x} after x[{}] = {previous})",
+        .index - 1
+    )]
+    NotIncreasing {
+        /// The index of the offending x value (≥ 1).
+        index: usize,
+        /// Its value.
+        x: f64,
+        /// The value before it.
+        previous: f64,
+    },
+}
+
 /// A parameter as a function of voice-coil displacement `x` (m).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
@@ -83,28 +119,25 @@ impl Curve {
     }
 
     /// Checks table data; returns the reason it is unusable.
-    pub fn check_table(xs: &[f64], ys: &[f64]) -> Result<(), String> {
+    pub fn check_table(xs: &[f64], ys: &[f64]) -> Result<(), TableError> {
         if xs.len() != ys.len() {
-            return Err(format!(
-                "{} x values but {} curve values",
-                xs.len(),
-                ys.len()
-            ));
+            return Err(TableError::LengthMismatch {
+                xs: xs.len(),
+                ys: ys.len(),
+            });
         }
         if xs.len() < 2 {
-            return Err("a table needs at least two points".into());
+            return Err(TableError::TooFewPoints);
         }
-        if let Some(k) = xs.iter().chain(ys).position(|v| !v.is_finite()) {
-            return Err(format!("non-finite number at position {k}"));
+        if let Some(position) = xs.iter().chain(ys).position(|v| !v.is_finite()) {
+            return Err(TableError::NonFinite { position });
         }
         if let Some(k) = xs.windows(2).position(|w| w[1] <= w[0]) {
-            return Err(format!(
-                "x values must increase strictly (x[{}] = {} after x[{}] = {})",
-                k + 1,
-                xs[k + 1],
-                k,
-                xs[k]
-            ));
+            return Err(TableError::NotIncreasing {
+                index: k + 1,
+                x: xs[k + 1],
+                previous: xs[k],
+            });
         }
         Ok(())
     }
@@ -427,6 +460,22 @@ mod tests {
         let (v, s) = c.eval(0.5);
         assert!((v - 2.75).abs() < 1e-15);
         assert!((s - 5.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn check_table_says_what_is_wrong() {
+        let msg = |xs: &[f64], ys: &[f64]| Curve::check_table(xs, ys).unwrap_err().to_string();
+        assert_eq!(msg(&[1.0, 2.0], &[1.0]), "2 x values but 1 curve values");
+        assert_eq!(msg(&[1.0], &[1.0]), "a table needs at least two points");
+        assert_eq!(
+            msg(&[1.0, 2.0], &[1.0, f64::NAN]),
+            "non-finite number at position 3"
+        );
+        assert_eq!(
+            msg(&[1.0, 2.0, 2.0], &[1.0; 3]),
+            "x values must increase strictly (x[2] = 2 after x[1] = 2)"
+        );
+        assert_eq!(Curve::check_table(&[1.0, 2.0], &[3.0, 4.0]), Ok(()));
     }
 
     #[test]

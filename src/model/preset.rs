@@ -683,7 +683,7 @@ fn curve(
                     "a table's range is its x values: remove `range`",
                 ));
             }
-            Curve::check_table(xs, vs).map_err(|r| ctx.err(&field("x"), r))?;
+            Curve::check_table(xs, vs).map_err(|r| ctx.err(&field("x"), r.to_string()))?;
             if let Some(k) = vs.iter().position(|v| !(v * value_factor).is_finite()) {
                 return Err(ctx.err(
                     &field("values"),
@@ -741,7 +741,8 @@ fn current_curve(
     _le0: f64,
     units: &[(&str, f64)],
 ) -> Result<Curve, PresetError> {
-    Curve::check_table(&spec.i_a, &spec.values).map_err(|r| ctx.err("le_current.i_a", r))?;
+    Curve::check_table(&spec.i_a, &spec.values)
+        .map_err(|r| ctx.err("le_current.i_a", r.to_string()))?;
     if spec.i_a[0] > 0.0 || *spec.i_a.last().unwrap() <= 0.0 {
         return Err(ctx.err("le_current.i_a", "the currents must span 0 A"));
     }

@@ -169,7 +169,7 @@ impl Enclosure {
     /// `bandpass 10L 20L 60Hz` (rear volume, front volume, port tuning of the front chamber).
     /// Volumes in L (or `m3`), tuning in Hz; the port mass follows from the tuning:
     /// `M_AP = 1/((2π f_b)² C_AB)`; port losses from `Q_P = 50` unless given as `Qp=…`.
-    pub fn parse(spec: &str) -> Result<Enclosure, String> {
+    pub fn parse(spec: &str) -> Result<Enclosure, EnclosureParseError> {
         let words: Vec<&str> = spec.split_whitespace().collect();
         let kind = words
             .first()
@@ -189,7 +189,10 @@ impl Enclosure {
             } else if let Some(v) = lw.strip_prefix("qp=") {
                 qp = parse_num(v, w)?;
             } else {
-                return Err(format!("cannot read `{w}` in enclosure `{spec}`"));
+                return Err(EnclosureParseError::UnknownWord {
+                    word: w.to_string(),
+                    spec: spec.to_string(),
+                });
             }
         }
         let chamber = |v: f64| Chamber {
@@ -197,8 +200,11 @@ impl Enclosure {
             leak_r_al: None,
             absorption_r_ab: 0.0,
         };
-        let need_tuning =
-            || tuning.ok_or_else(|| format!("enclosure `{spec}` needs a tuning in Hz"));
+        let need_tuning = || {
+            tuning.ok_or_else(|| EnclosureParseError::NeedsTuning {
+                spec: spec.to_string(),
+            })
+        };
         match (kind.as_str(), volumes.as_slice()) {
             ("infinite_baffle" | "baffle" | "ib", []) => Ok(Enclosure::InfiniteBaffle),
             ("sealed" | "closed", [v]) => Ok(Enclosure::Sealed(chamber(*v))),
@@ -216,19 +222,54 @@ impl Enclosure {
                     port,
                 })
             }
-            _ => Err(format!(
-                "cannot read enclosure `{spec}`: use `infinite_baffle`, `sealed 20L`, \
-                 `vented 50L 35Hz` or `bandpass 10L 20L 60Hz`"
-            )),
+            _ => Err(EnclosureParseError::Unknown {
+                spec: spec.to_string(),
+            }),
         }
     }
 }
 
-fn parse_num(text: &str, word: &str) -> Result<f64, String> {
+/// Why [`Enclosure::parse`] refused a description; each variant quotes what it could not read.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum EnclosureParseError {
+    /// A word that is neither a volume (`20L`, `0.02m3`), a tuning (`35Hz`) nor `Qp=…`.
+    #[error("cannot read `{word}` in enclosure `{spec}`")]
+    UnknownWord {
+        /// The word as written.
+        word: String,
+        /// The whole description.
+        spec: String,
+    },
+    /// A volume, tuning or `Qp` whose number is not positive and finite.
+    #[error("`{word}` is not a positive number")]
+    NotPositive {
+        /// The word as written.
+        word: String,
+    },
+    /// A vented or band-pass enclosure without its port tuning.
+    #[error("enclosure `{spec}` needs a tuning in Hz")]
+    NeedsTuning {
+        /// The whole description.
+        spec: String,
+    },
+    /// An unknown kind, or a kind with the wrong number of volumes.
+    #[error(
+        "cannot read enclosure `{spec}`: use `infinite_baffle`, `sealed 20L`, \
+         `vented 50L 35Hz` or `bandpass 10L 20L 60Hz`"
+    )]
+    Unknown {
+        /// The whole description.
+        spec: String,
+    },
+}
+
+fn parse_num(text: &str, word: &str) -> Result<f64, EnclosureParseError> {
     text.parse::<f64>()
         .ok()
         .filter(|v| v.is_finite() && *v > 0.0)
-        .ok_or_else(|| format!("`{word}` is not a positive number"))
+        .ok_or_else(|| EnclosureParseError::NotPositive {
+            word: word.to_string(),
+        })
 }
 
 impl Port {

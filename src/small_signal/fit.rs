@@ -21,6 +21,7 @@
 
 use super::data::{SmallSignalData, Transfer, TransferKind};
 use super::model::{knudsen_jensen_creep, LinearModel};
+use super::SmallSignalError;
 use crate::lm::{minimize, LmOptions};
 use std::f64::consts::PI;
 
@@ -339,23 +340,26 @@ pub fn error_table(
 /// |Z| below the peak, fs and Zmax from the peak, Qms and Qes from the −3 dB-type points at
 /// `|Z| = √(Re·Zmax)`, Le from |Z| at the top of the band (≤ 1 kHz), Bl from
 /// `|V/U|(fs) = (Zmax − Re)/(Zmax·Bl)`, then Rms, Mms, Kms.
-pub fn initial_guess(data: &SmallSignalData, bands: &FitBands) -> Result<LinearModel, String> {
+pub fn initial_guess(
+    data: &SmallSignalData,
+    bands: &FitBands,
+) -> Result<LinearModel, SmallSignalError> {
     let z = data
         .get(TransferKind::Impedance)
-        .ok_or_else(|| format!("{}: no impedance data", data.source))?;
-    let motion = data.motion().ok_or_else(|| {
-        format!(
-            "{}: no velocity or displacement data: Bl and Mms cannot be separated from Z alone",
-            data.source
-        )
+        .ok_or_else(|| SmallSignalError::NoImpedance {
+            origin: data.source.clone(),
+        })?;
+    let motion = data.motion().ok_or_else(|| SmallSignalError::NoMotion {
+        origin: data.source.clone(),
     })?;
     let (lo, hi) = bands.impedance_hz;
     let range = z.band(lo, hi.min(1000.0));
     if range.len() < 8 {
-        return Err(format!(
-            "{}: fewer than 8 impedance points in {lo}…{hi} Hz",
-            data.source
-        ));
+        return Err(SmallSignalError::TooFewImpedancePoints {
+            origin: data.source.clone(),
+            lo_hz: lo,
+            hi_hz: hi,
+        });
     }
     let mag = |k: usize| z.value[k].norm();
     let k_peak = range
@@ -408,10 +412,12 @@ pub fn initial_guess(data: &SmallSignalData, bands: &FitBands) -> Result<LinearM
         .iter()
         .any(|v| !v.is_finite() || *v <= 0.0)
     {
-        return Err(format!(
-            "{}: cannot form start values from the data (Re {re}, Bl {bl}, Mms {mms})",
-            data.source
-        ));
+        return Err(SmallSignalError::NoStartValues {
+            origin: data.source.clone(),
+            re_ohm: re,
+            bl_n_per_a: bl,
+            mms_kg: mms,
+        });
     }
     Ok(model)
 }
@@ -440,7 +446,7 @@ pub fn fit_variant(
     start: &ParamSet,
     opts: &SmallSignalFitOptions,
     split_fs_hz: f64,
-) -> Result<Fitted, String> {
+) -> Result<Fitted, SmallSignalError> {
     let mut start = start.clone();
     if variant != Variant::Le && start.model.l2_h <= 0.0 {
         // Split the inductance: half stays Le, half becomes L2 shunted by R2 ≈ Re.
@@ -458,11 +464,10 @@ pub fn fit_variant(
     let params = variant.params();
     let pts = points(data, &opts.bands);
     if pts.len() < 2 * params.len() {
-        return Err(format!(
-            "{}: only {} measured points in the fitted bands",
-            data.source,
-            pts.len()
-        ));
+        return Err(SmallSignalError::TooFewPoints {
+            origin: data.source.clone(),
+            points: pts.len(),
+        });
     }
     let limits: Vec<(f64, f64)> = params
         .iter()
@@ -486,8 +491,11 @@ pub fn fit_variant(
         tol: 1e-10,
         stepbound: 1.0,
     };
-    let out = minimize(&objective, &vec![0.0; params.len()], &lm, &|_| {})
-        .ok_or_else(|| format!("{}: the fit could not evaluate its start", data.source))?;
+    let out = minimize(&objective, &vec![0.0; params.len()], &lm, &|_| {}).ok_or_else(|| {
+        SmallSignalError::StartNotEvaluable {
+            origin: data.source.clone(),
+        }
+    })?;
     let set = build(&out.params);
     Ok(Fitted {
         variant,
@@ -508,7 +516,7 @@ pub fn fit_variant(
 pub fn fit_all(
     data: &SmallSignalData,
     opts: &SmallSignalFitOptions,
-) -> Result<Vec<Fitted>, String> {
+) -> Result<Vec<Fitted>, SmallSignalError> {
     let guess = initial_guess(data, &opts.bands)?;
     let split_fs_hz = guess.fs_hz();
     let mut start = ParamSet {

@@ -9,6 +9,7 @@
 
 use super::data::{SmallSignalData, Transfer, TransferKind};
 use super::model::{LinearModel, C64};
+use super::SmallSignalError;
 use crate::model::Enclosure;
 use std::path::Path;
 
@@ -34,28 +35,41 @@ pub struct LpmExport {
     pub curves: Vec<LpmCurve>,
 }
 
+/// The text of `path`; the error names the file.
+fn read_text(path: &Path) -> Result<String, SmallSignalError> {
+    std::fs::read_to_string(path).map_err(|source| SmallSignalError::Io {
+        path: path.to_path_buf(),
+        action: "cannot read",
+        source,
+    })
+}
+
 fn unquote(s: &str) -> String {
     s.trim().trim_matches('"').trim().to_string()
 }
 
 impl LpmExport {
     /// Reads an export; errors name the file and the line.
-    pub fn read(path: &Path) -> Result<LpmExport, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    pub fn read(path: &Path) -> Result<LpmExport, SmallSignalError> {
+        let text = read_text(path)?;
         let mut lines = text.lines();
-        let mut header = |what: &str| {
+        let mut header = |line: &'static str| {
             lines
                 .next()
                 .map(|l| l.split('\t').map(unquote).collect::<Vec<_>>())
-                .ok_or_else(|| format!("{}: missing the {what} header line", path.display()))
+                .ok_or_else(|| SmallSignalError::MissingHeader {
+                    path: path.to_path_buf(),
+                    line,
+                })
         };
         let title = header("title")?.join(" ").trim().to_string();
         let names = header("curve-name")?;
         let units = header("unit")?;
         let pairs = units.len() / 2;
         if pairs == 0 {
-            return Err(format!("{}: line 3 has no unit columns", path.display()));
+            return Err(SmallSignalError::NoUnitColumns {
+                path: path.to_path_buf(),
+            });
         }
         let mut curves: Vec<LpmCurve> = (0..pairs)
             .map(|k| LpmCurve {
@@ -83,13 +97,11 @@ impl LpmExport {
                     c.parse::<f64>()
                         .ok()
                         .filter(|v| v.is_finite())
-                        .ok_or_else(|| {
-                            format!(
-                                "{}: line {}: curve `{}`: `{c}` is not a number",
-                                path.display(),
-                                n + 1,
-                                curve.name
-                            )
+                        .ok_or_else(|| SmallSignalError::NotANumber {
+                            path: path.to_path_buf(),
+                            line: n + 1,
+                            curve: curve.name.clone(),
+                            cell: c.to_string(),
                         })
                 };
                 curve.f_hz.push(parse(fc)?);
@@ -122,25 +134,30 @@ impl LpmExport {
 
 impl LpmCurve {
     /// The curve as a magnitude-only transfer in SI units (`Ohm`, `mm/V` → m/V, `m/V`).
-    pub fn to_transfer(&self, kind: TransferKind, origin: &str) -> Result<Transfer, String> {
+    pub fn to_transfer(
+        &self,
+        kind: TransferKind,
+        origin: &str,
+    ) -> Result<Transfer, SmallSignalError> {
         let scale = match (kind, self.unit.to_ascii_lowercase().as_str()) {
             (TransferKind::Impedance, "ohm" | "Ω") => 1.0,
             (TransferKind::DisplacementPerVolt, "mm/v") => 1e-3,
             (TransferKind::DisplacementPerVolt, "m/v") => 1.0,
             (TransferKind::VelocityPerVolt, "m/s/v" | "(m/s)/v") => 1.0,
             (_, u) => {
-                return Err(format!(
-                    "{origin}: curve `{}`: unit `{u}` does not fit {}",
-                    self.name,
-                    kind.label()
-                ))
+                return Err(SmallSignalError::UnitMismatch {
+                    origin: origin.to_string(),
+                    curve: self.name.clone(),
+                    unit: u.to_string(),
+                    kind,
+                })
             }
         };
         if !super::data::valid_grid(&self.f_hz) || self.f_hz[0] <= 0.0 {
-            return Err(format!(
-                "{origin}: curve `{}`: frequencies must be positive and increasing",
-                self.name
-            ));
+            return Err(SmallSignalError::InvalidFrequencies {
+                origin: origin.to_string(),
+                curve: self.name.clone(),
+            });
         }
         Ok(Transfer {
             kind,
@@ -157,10 +174,14 @@ impl LpmCurve {
 
 /// Reads every LPM export (`*.txt` with a recognised title) in `dir` and takes its `Measured`
 /// curve: |Z(f)| and |X/U(f)|.
-pub fn read_lpm_dir(dir: &Path) -> Result<SmallSignalData, String> {
+pub fn read_lpm_dir(dir: &Path) -> Result<SmallSignalData, SmallSignalError> {
     let mut transfers = Vec::new();
     let mut entries: Vec<_> = std::fs::read_dir(dir)
-        .map_err(|e| format!("{}: cannot list: {e}", dir.display()))?
+        .map_err(|source| SmallSignalError::Io {
+            path: dir.to_path_buf(),
+            action: "cannot list",
+            source,
+        })?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "txt"))
         .collect();
@@ -173,14 +194,13 @@ pub fn read_lpm_dir(dir: &Path) -> Result<SmallSignalData, String> {
         let origin = path.display().to_string();
         let measured = export
             .curve("Measured")
-            .ok_or_else(|| format!("{origin}: no `Measured` curve"))?;
+            .ok_or_else(|| SmallSignalError::NoMeasuredCurve { path: path.clone() })?;
         transfers.push(measured.to_transfer(kind, &origin)?);
     }
     if !transfers.iter().any(|t| t.kind == TransferKind::Impedance) {
-        return Err(format!(
-            "{}: no LPM impedance export (title `Magnitude of electric impedance Z(f)`) found",
-            dir.display()
-        ));
+        return Err(SmallSignalError::NoImpedanceExport {
+            dir: dir.to_path_buf(),
+        });
     }
     Ok(SmallSignalData {
         source: dir.display().to_string(),
@@ -214,9 +234,8 @@ impl KlippelTs {
     /// Reads `name = number` lines (Python assignments; lines whose value is not a plain
     /// number, such as a formula for Rms, are ignored). Keys: fs, Rec (or Re), Lec (or Le),
     /// Qms, Mms, Cms, Bl, optional Sd. Errors name the file and the key.
-    pub fn read(path: &Path) -> Result<KlippelTs, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    pub fn read(path: &Path) -> Result<KlippelTs, SmallSignalError> {
+        let text = read_text(path)?;
         let values: Vec<(String, f64)> = text
             .lines()
             .filter_map(|l| l.split_once('='))
@@ -228,15 +247,12 @@ impl KlippelTs {
                 .find(|(k, _)| keys.contains(&k.as_str()))
                 .map(|(_, v)| *v)
         };
-        let need = |keys: &[&str]| {
+        let need = |keys: &[&'static str]| {
             find(keys)
                 .filter(|v| v.is_finite() && *v > 0.0)
-                .ok_or_else(|| {
-                    format!(
-                        "{}: key `{}` missing or not a positive number",
-                        path.display(),
-                        keys[0]
-                    )
+                .ok_or_else(|| SmallSignalError::MissingParameter {
+                    path: path.to_path_buf(),
+                    key: keys[0],
                 })
         };
         Ok(KlippelTs {

@@ -6,6 +6,7 @@
 //! [`fit::fit_all`] → [`fit::Fitted`] per [`fit::Variant`] → [`fragment::preset_fragment`].
 
 pub mod data;
+mod error;
 pub mod fit;
 pub mod fragment;
 pub mod lpm;
@@ -13,4 +14,5 @@ pub mod model;
 pub mod npz;
 
 pub use data::{SmallSignalData, Transfer, TransferKind};
+pub use error::SmallSignalError;
 pub use model::{knudsen_jensen_creep, LinearModel, Response, C64};

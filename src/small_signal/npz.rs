@@ -12,6 +12,7 @@
 
 use super::data::{SmallSignalData, Transfer, TransferKind};
 use super::model::C64;
+use super::SmallSignalError;
 use std::path::Path;
 
 /// Reads one array of `key` from the archive; errors name the file and the key.
@@ -19,27 +20,32 @@ fn array<T: npyz::Deserialize>(
     archive: &mut npyz::npz::NpzArchive<std::io::BufReader<std::fs::File>>,
     path: &Path,
     key: &str,
-) -> Result<Option<Vec<T>>, String> {
-    let file = archive
-        .by_name(key)
-        .map_err(|e| format!("{}: key `{key}`: {e}", path.display()))?;
-    match file {
+) -> Result<Option<Vec<T>>, SmallSignalError> {
+    let fail = |source| SmallSignalError::NpzKey {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+        source,
+    };
+    match archive.by_name(key).map_err(fail)? {
         None => Ok(None),
-        Some(f) => f
-            .into_vec::<T>()
-            .map(Some)
-            .map_err(|e| format!("{}: key `{key}`: {e}", path.display())),
+        Some(f) => f.into_vec::<T>().map(Some).map_err(fail),
     }
 }
 
-fn required<T>(v: Option<T>, path: &Path, key: &str) -> Result<T, String> {
-    v.ok_or_else(|| format!("{}: key `{key}` is missing", path.display()))
+fn required<T>(v: Option<T>, path: &Path, key: &str) -> Result<T, SmallSignalError> {
+    v.ok_or_else(|| SmallSignalError::MissingKey {
+        path: path.to_path_buf(),
+        key: key.to_string(),
+    })
 }
 
 /// Reads the archive at `path` into impedance and (if `V` is present) velocity per volt.
-pub fn read_npz(path: &Path) -> Result<SmallSignalData, String> {
-    let mut archive = npyz::npz::NpzArchive::open(path)
-        .map_err(|e| format!("{}: cannot open as npz: {e}", path.display()))?;
+pub fn read_npz(path: &Path) -> Result<SmallSignalData, SmallSignalError> {
+    let mut archive = npyz::npz::NpzArchive::open(path).map_err(|source| SmallSignalError::Io {
+        path: path.to_path_buf(),
+        action: "cannot open as npz",
+        source,
+    })?;
     let f_hz: Vec<f64> = required(array(&mut archive, path, "f_axis")?, path, "f_axis")?;
     let u: Vec<C64> = required(array(&mut archive, path, "U")?, path, "U")?;
     let i: Vec<C64> = required(array(&mut archive, path, "I")?, path, "I")?;
@@ -49,18 +55,18 @@ pub fn read_npz(path: &Path) -> Result<SmallSignalData, String> {
         .chain(v.as_ref().map(|v| ("V", v.len())))
     {
         if n != f_hz.len() {
-            return Err(format!(
-                "{}: key `{key}` has {n} values, `f_axis` has {}",
-                path.display(),
-                f_hz.len()
-            ));
+            return Err(SmallSignalError::LengthMismatch {
+                path: path.to_path_buf(),
+                key: key.to_string(),
+                len: n,
+                f_axis_len: f_hz.len(),
+            });
         }
     }
     if !super::data::valid_grid(&f_hz) {
-        return Err(format!(
-            "{}: key `f_axis` must be finite, non-negative and strictly increasing",
-            path.display()
-        ));
+        return Err(SmallSignalError::InvalidAxis {
+            path: path.to_path_buf(),
+        });
     }
     let keep: Vec<usize> = (0..f_hz.len())
         .filter(|&k| f_hz[k] > 0.0 && u[k].norm() > 0.0 && i[k].norm() > 0.0)
@@ -75,11 +81,11 @@ pub fn read_npz(path: &Path) -> Result<SmallSignalData, String> {
     }];
     if let Some(v) = v {
         if let Some(k) = keep.iter().find(|&&k| !v[k].is_finite()) {
-            return Err(format!(
-                "{}: key `V` is not finite at {} Hz",
-                path.display(),
-                f_hz[*k]
-            ));
+            return Err(SmallSignalError::NonFinite {
+                path: path.to_path_buf(),
+                key: "V".to_string(),
+                freq_hz: f_hz[*k],
+            });
         }
         transfers.push(Transfer {
             kind: TransferKind::VelocityPerVolt,

@@ -56,26 +56,26 @@ pub struct Stimulus {
     pub fade_in_s: f64,
 }
 
-fn parse_freq(w: &str) -> Result<f64, String> {
+fn parse_freq(w: &str) -> Result<f64, StimulusError> {
     let l = w.to_ascii_lowercase();
     let (num, k) = if let Some(n) = l.strip_suffix("khz") {
         (n, 1e3)
     } else if let Some(n) = l.strip_suffix("hz") {
         (n, 1.0)
     } else {
-        return Err(format!(
+        return Err(syntax(format!(
             "`{w}` is not a frequency (write e.g. 70Hz or 1kHz)"
-        ));
+        )));
     };
     num.parse::<f64>()
         .ok()
         .filter(|v| v.is_finite() && *v > 0.0)
         .map(|v| v * k)
-        .ok_or_else(|| format!("`{w}` is not a positive frequency"))
+        .ok_or_else(|| syntax(format!("`{w}` is not a positive frequency")))
 }
 
 /// Peak volts from `15V`, or (rms, true) from `3Vrms`.
-fn parse_volts(w: &str) -> Result<(f64, bool), String> {
+fn parse_volts(w: &str) -> Result<(f64, bool), StimulusError> {
     let l = w.to_ascii_lowercase();
     let (num, rms) = if let Some(n) = l.strip_suffix("vrms") {
         (n, true)
@@ -84,19 +84,21 @@ fn parse_volts(w: &str) -> Result<(f64, bool), String> {
     } else if let Some(n) = l.strip_suffix('v') {
         (n, false)
     } else {
-        return Err(format!("`{w}` is not a voltage (write e.g. 15V or 3Vrms)"));
+        return Err(syntax(format!(
+            "`{w}` is not a voltage (write e.g. 15V or 3Vrms)"
+        )));
     };
     num.parse::<f64>()
         .ok()
         .filter(|v| v.is_finite() && *v >= 0.0)
         .map(|v| (v, rms))
-        .ok_or_else(|| format!("`{w}` is not a voltage ≥ 0"))
+        .ok_or_else(|| syntax(format!("`{w}` is not a voltage ≥ 0")))
 }
 
-fn tone(w: &str) -> Result<(f64, f64), String> {
+fn tone(w: &str) -> Result<(f64, f64), StimulusError> {
     let (f, v) = w
         .split_once('@')
-        .ok_or_else(|| format!("`{w}`: write a tone as FREQ@VOLTS, e.g. 20Hz@8V"))?;
+        .ok_or_else(|| syntax(format!("`{w}`: write a tone as FREQ@VOLTS, e.g. 20Hz@8V")))?;
     let (v, rms) = parse_volts(v)?;
     Ok((parse_freq(f)?, if rms { v * 2f64.sqrt() } else { v }))
 }
@@ -134,25 +136,26 @@ pub enum StimulusError {
     },
 }
 
+/// A [`StimulusError::Syntax`] saying what cannot be read and how to write it.
+fn syntax(why: impl Into<String>) -> StimulusError {
+    StimulusError::Syntax(why.into())
+}
+
 impl Stimulus {
     /// Parses the text form (see the module docs).
     pub fn parse(text: &str) -> Result<Stimulus, StimulusError> {
-        Self::parse_words(text).map_err(StimulusError::Syntax)
-    }
-
-    fn parse_words(text: &str) -> Result<Stimulus, String> {
         let mut words: Vec<&str> = text.split_whitespace().collect();
         let mut fade_in_s = 0.05;
         if let Some(pos) = words.iter().position(|w| w.eq_ignore_ascii_case("fade")) {
             let d = words
                 .get(pos + 1)
-                .ok_or("`fade` needs a duration, e.g. fade 50ms")?
+                .ok_or_else(|| syntax("`fade` needs a duration, e.g. fade 50ms"))?
                 .to_ascii_lowercase();
             let ms = d
                 .strip_suffix("ms")
                 .and_then(|n| n.parse::<f64>().ok())
                 .filter(|v| v.is_finite() && *v >= 0.0)
-                .ok_or_else(|| format!("`{d}` is not a duration in ms"))?;
+                .ok_or_else(|| syntax(format!("`{d}` is not a duration in ms")))?;
             fade_in_s = ms * 1e-3;
             words.drain(pos..pos + 2);
         }
@@ -181,14 +184,14 @@ impl Stimulus {
             ("pink", [v, band]) => {
                 let (v, rms) = parse_volts(v)?;
                 if !rms {
-                    return Err("pink noise takes an RMS voltage, e.g. 3Vrms".into());
+                    return Err(syntax("pink noise takes an RMS voltage, e.g. 3Vrms"));
                 }
                 let (lo, hi) = band
                     .split_once("..")
-                    .ok_or_else(|| format!("`{band}`: write the band as 20Hz..2kHz"))?;
+                    .ok_or_else(|| syntax(format!("`{band}`: write the band as 20Hz..2kHz")))?;
                 let (lo_hz, hi_hz) = (parse_freq(lo)?, parse_freq(hi)?);
                 if lo_hz >= hi_hz {
-                    return Err(format!("band `{band}` is empty"));
+                    return Err(syntax(format!("band `{band}` is empty")));
                 }
                 Signal::Pink {
                     rms_v: v,
@@ -199,10 +202,10 @@ impl Stimulus {
             }
             ("silence", []) => Signal::Silence,
             _ => {
-                return Err(format!(
+                return Err(syntax(format!(
                     "cannot read stimulus `{text}`: use `sine 70Hz 15V`, \
                      `two-tone 20Hz@8V 1kHz@4V`, `pink 3Vrms 20Hz..2kHz` or `silence`"
-                ))
+                )))
             }
         };
         Ok(Stimulus { signal, fade_in_s })

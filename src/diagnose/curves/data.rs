@@ -196,14 +196,36 @@ fn positive(text: &str) -> Option<f64> {
         .filter(|v| v.is_finite() && *v > 0.0)
 }
 
+/// An item of a `LABEL=VALUE` list ([`parse_level_map`]) that cannot be read; the caller
+/// names the file and key, or the option.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum LevelMapError {
+    /// An item without `=`.
+    #[error("`{item}` is not LEVEL=VALUE")]
+    NotAPair {
+        /// The item as written (trimmed).
+        item: String,
+    },
+    /// A value that is not a positive finite number.
+    #[error("`{value}` is not a positive number")]
+    NotPositive {
+        /// The value as written (trimmed).
+        value: String,
+    },
+}
+
 /// Parses `LABEL=VALUE` items separated by `;` or `,` (values positive).
-pub fn parse_level_map(text: &str) -> Result<BTreeMap<String, f64>, String> {
+pub fn parse_level_map(text: &str) -> Result<BTreeMap<String, f64>, LevelMapError> {
     let mut out = BTreeMap::new();
     for item in text.split([';', ',']).filter(|s| !s.trim().is_empty()) {
         let (l, v) = item
             .split_once('=')
-            .ok_or_else(|| format!("`{}` is not LEVEL=VALUE", item.trim()))?;
-        let v = positive(v).ok_or_else(|| format!("`{}` is not a positive number", v.trim()))?;
+            .ok_or_else(|| LevelMapError::NotAPair {
+                item: item.trim().to_string(),
+            })?;
+        let v = positive(v).ok_or_else(|| LevelMapError::NotPositive {
+            value: v.trim().to_string(),
+        })?;
         out.insert(l.trim().to_string(), v);
     }
     Ok(out)
@@ -247,9 +269,12 @@ impl CsvStatements {
                     )
                 }
                 "level_voltage_v_rms" => {
-                    s.level_voltage_v_rms = parse_level_map(value).map_err(err)?
+                    s.level_voltage_v_rms =
+                        parse_level_map(value).map_err(|e| err(e.to_string()))?
                 }
-                "bass_excursion_mm" => s.bass_excursion_mm = parse_level_map(value).map_err(err)?,
+                "bass_excursion_mm" => {
+                    s.bass_excursion_mm = parse_level_map(value).map_err(|e| err(e.to_string()))?
+                }
                 _ => {}
             }
         }
