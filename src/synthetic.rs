@@ -349,13 +349,52 @@ pub fn perturbed(s: &Speaker) -> Speaker {
     p
 }
 
+/// A model of `s` that is wrong the way a fitted model is (issue 16's mismatch): every
+/// parameter — Re, Mms, Rms, Sd, each curve's level (Bl, Kms, Le, L2, R2, bf, Le(i)), the
+/// thermal resistances and capacitances — off by `fraction` with a seeded sign, and each
+/// curve's shape bent by the same fraction ([`bent`] scaled). `fraction = 0` returns `s`.
+pub fn mismatched(s: &Speaker, fraction: f64, seed: u64) -> Speaker {
+    let mut g = Gauss::new(seed);
+    let mut sign = || if g.sample() >= 0.0 { 1.0 } else { -1.0 };
+    let mut k = || 1.0 + fraction * sign();
+    let mut m = s.clone();
+    m.re_ohm *= k();
+    m.mms_kg *= k();
+    m.rms_kg_per_s *= k();
+    m.sd_m2 *= k();
+    m.thermal.r_tv_k_per_w *= k();
+    m.thermal.c_tv_j_per_k *= k();
+    m.thermal.r_tm_k_per_w *= k();
+    m.thermal.c_tm_j_per_k *= k();
+    let curves = [
+        &mut m.bl, &mut m.kms, &mut m.le, &mut m.l2, &mut m.r2, &mut m.bf,
+    ];
+    for (n, c) in curves.into_iter().enumerate() {
+        let level = 1.0
+            + fraction
+                * if (seed + n as u64) % 2 == 0 {
+                    1.0
+                } else {
+                    -1.0
+                };
+        *c = bent_by(&c.scaled(level), seed + 100 + n as u64, fraction);
+    }
+    m.le_i = bent_by(&m.le_i, seed + 200, fraction);
+    m
+}
+
 /// `c` with its shape bent the way a real prior is wrong (issue 11): each polynomial
 /// coefficient above the constant (each table value but the one at rest) multiplied by
 /// `1 + 0.04·g`, `g` an independent seeded Gaussian draw clipped to ±1.5. Zero coefficients
 /// stay zero (the prior keeps its family); a constant stays constant.
 pub fn bent(c: &crate::model::Curve, seed: u64) -> crate::model::Curve {
+    bent_by(c, seed, 0.04)
+}
+
+/// [`bent`] with the draws scaled by `fraction` instead of 0.04.
+pub fn bent_by(c: &crate::model::Curve, seed: u64, fraction: f64) -> crate::model::Curve {
     let mut g = Gauss::new(seed);
-    let mut factor = || 1.0 + 0.04 * g.sample().clamp(-1.5, 1.5);
+    let mut factor = || 1.0 + fraction * g.sample().clamp(-1.5, 1.5);
     let out = if let Some(p) = c.polynomial_coeffs() {
         if c.is_constant() {
             return c.clone();

@@ -251,3 +251,55 @@ fn render_protect_holds_the_limit_in_the_bundle_and_names_a_bad_setting() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("--protect") && e.contains("lookahead"), "{e}");
 }
+
+/// `render --compensate` (issue 16): Driver A at 70 Hz, 15 V, whose coil drifts 3 mm inwards
+/// in the bare render (the paper's Fig. 13), drifts less than a fiftieth of that compensated
+/// (everything but Doppler, so the displacement is the measure); the bundle keeps the
+/// stimulus's length (the latency is removed); `--compensate-model` takes another preset; a
+/// bad effect or amplifier setting is named.
+#[test]
+fn render_compensate_removes_the_dc_drift_and_names_a_bad_setting() {
+    let d = out_dir("render_compensate");
+    let mean_x_tail = |out: &Path| {
+        let b = Bundle::read(out).unwrap();
+        assert_eq!(b.len(), 2 * 48_000);
+        let x = b.signal(Quantity::Displacement).unwrap();
+        let tail = &x[x.len() - 48_000..];
+        tail.iter().sum::<f64>() / tail.len() as f64
+    };
+    let args = ["--stimulus", "sine 70Hz 15V", "--seconds", "2"];
+    let bare = d.join("bare.toml");
+    let o = render("presets/driver-a.toml", &args, &bare);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let comp = d.join("compensated.toml");
+    let mut with = args.to_vec();
+    with.extend([
+        "--compensate",
+        "bl,kms,le,l2,r2,bf,reluctance,thermal,le_i",
+        "--compensate-model",
+        "presets/driver-a.toml",
+    ]);
+    let o = render("presets/driver-a.toml", &with, &comp);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("compensation:"));
+    let (dc_bare, dc_comp) = (mean_x_tail(&bare), mean_x_tail(&comp));
+    assert!(dc_bare < -2.5e-3, "bare DC {dc_bare}");
+    assert!(
+        dc_comp.abs() < dc_bare.abs() / 50.0,
+        "compensated DC {dc_comp}"
+    );
+    for (flag, value, field) in [
+        ("--compensate", "bl,warp", "warp"),
+        ("--amplifier", "40W", "40W"),
+    ] {
+        let mut bad = args.to_vec();
+        if flag == "--amplifier" {
+            bad.push("--compensate");
+        }
+        bad.extend([flag, value]);
+        let o = render("presets/driver-a.toml", &bad, &d.join("bad.toml"));
+        assert!(!o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(flag) && e.contains(field), "{e}");
+    }
+}

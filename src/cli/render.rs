@@ -9,7 +9,9 @@
 use super::common::{parse_oversampling, SpeakerArgs};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
-use voicecoil::engine::protect::{protected_source, ProtectSettings, Protector};
+use voicecoil::engine::compensate::{CompensateSettings, Compensator};
+use voicecoil::engine::protect::{ProtectSettings, Protector};
+use voicecoil::engine::stage::staged_source;
 use voicecoil::engine::{render_stream, Frame, Processor, ProcessorConfig};
 use voicecoil::measurement::{
     frame_values, rendered_setup, BundleWriter, DriveWavReader, ListeningWavWriter,
@@ -66,6 +68,19 @@ pub struct RenderArgs {
     /// (docs/protection.md); the look-ahead is compensated in the bundle.
     #[arg(long)]
     pub protect: Option<String>,
+    /// Nonlinear compensation of the drive (docs/compensation.md): the drive that makes the
+    /// speaker move as its model would with these effects off: `all` (the default when the
+    /// flag is given bare) or a list such as `bl,kms,le` or `bl,kms=0.5`. Before --protect.
+    #[arg(long, num_args = 0..=1, default_missing_value = "all")]
+    pub compensate: Option<String>,
+    /// The compensator's model (default: the --preset itself): compensate with one preset,
+    /// play through another, to see what a model mismatch leaves.
+    #[arg(long, requires = "compensate")]
+    pub compensate_model: Option<PathBuf>,
+    /// The amplifier's limits for --compensate, e.g. `60V,20A`: where the inverse needs more,
+    /// the drive falls back toward the uncompensated one.
+    #[arg(long, requires = "compensate")]
+    pub amplifier: Option<String>,
     /// Output: a bundle manifest (.toml), or with --wav-only a .wav.
     #[arg(long)]
     pub out: PathBuf,
@@ -268,6 +283,34 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         read += n;
         Ok(n)
     };
+    let mut compensator = match &a.compensate {
+        Some(list) => {
+            let mut settings = CompensateSettings {
+                strength: CompensateSettings::parse_effects(list)
+                    .map_err(|e| format!("--compensate: {e}"))?,
+                ..CompensateSettings::default()
+            };
+            if let Some(text) = &a.amplifier {
+                settings = settings
+                    .parse_amplifier(text)
+                    .map_err(|e| format!("--amplifier: {e}"))?;
+            }
+            let model = match &a.compensate_model {
+                Some(path) => Speaker::from_preset_file(path)
+                    .map_err(|e| format!("--compensate-model: {e}"))?,
+                None => speaker.clone(),
+            };
+            Some(
+                Compensator::new(&model, strengths, &cfg, &settings)
+                    .map_err(|e| format!("--compensate: {e}"))?,
+            )
+        }
+        None => None,
+    };
+    let compensated: Box<BlockSource<'_>> = match &mut compensator {
+        Some(comp) => Box::new(staged_source(comp, checked)),
+        None => Box::new(checked),
+    };
     let mut protector = match &protect {
         Some(settings) => Some(
             Protector::new(&speaker, strengths, rate as f64, settings)
@@ -276,8 +319,8 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         None => None,
     };
     let source: Box<BlockSource<'_>> = match &mut protector {
-        Some(prot) => Box::new(protected_source(prot, checked)),
-        None => Box::new(checked),
+        Some(prot) => Box::new(staged_source(prot, compensated)),
+        None => compensated,
     };
     if a.wav_only {
         let pick: fn(&Frame) -> f64 = match a.signal {
@@ -330,6 +373,13 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
         w.finish(Some(note)).map_err(|e| e.to_string())?;
         summary.print(&speaker, rate, factor);
         println!("wrote {} (+ WAV beside it)", a.out.display());
+    }
+    if let Some(comp) = &compensator {
+        println!(
+            "compensation: {} samples where the amplifier's limits or the motor's force made it give way (latency {} samples, compensated)",
+            comp.limited_samples(),
+            comp.latency_samples()
+        );
     }
     if let Some(prot) = &protector {
         println!(

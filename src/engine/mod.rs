@@ -8,6 +8,7 @@
 //! (AVX2 + FMA) build run.
 
 pub(crate) mod arith;
+pub mod compensate;
 pub mod cpu;
 pub mod divergence;
 pub mod doppler;
@@ -22,6 +23,7 @@ pub mod protect;
 pub mod render;
 pub mod smoothing;
 pub mod stability;
+pub mod stage;
 
 pub use divergence::Divergence;
 pub use meters::Meters;

@@ -401,52 +401,11 @@ impl Protector {
     }
 }
 
-/// Wraps a block source of drive (V) for an offline render: the protected drive, with the
-/// look-ahead compensated (its first `latency_samples()` outputs dropped, the input's end
-/// flushed with silence), so the output lines up with the input sample for sample.
-/// Allocates one block.
-pub fn protected_source<'a, E>(
-    prot: &'a mut Protector,
-    mut source: impl FnMut(&mut [f32]) -> Result<usize, E> + 'a,
-) -> impl FnMut(&mut [f32]) -> Result<usize, E> + 'a {
-    let mut skip = prot.latency_samples();
-    let mut flush = prot.latency_samples();
-    let mut ended = false;
-    let mut block: Vec<f32> = Vec::new();
-    move |buf: &mut [f32]| {
-        if block.len() < buf.len() {
-            block.resize(buf.len(), 0.0);
-        }
-        let mut filled = 0;
-        while filled < buf.len() {
-            let want = buf.len() - filled;
-            let mut n = 0;
-            if !ended {
-                n = source(&mut block[..want])?;
-                ended = n < want;
-            }
-            if ended {
-                let pad = (want - n).min(flush);
-                block[n..n + pad].iter_mut().for_each(|v| *v = 0.0);
-                flush -= pad;
-                n += pad;
-            }
-            if n == 0 {
-                break;
-            }
-            let mut out = [0.0f32; 256];
-            let mut k = 0;
-            while k < n {
-                let m = (n - k).min(out.len());
-                prot.process(&block[k..k + m], &mut out[..m]);
-                let drop = skip.min(m);
-                skip -= drop;
-                let keep = m - drop;
-                buf[filled..filled + keep].copy_from_slice(&out[drop..m]);
-                filled += keep;
-                k += m;
-            }
-        }
-        Ok(filled)
+impl super::stage::DriveStage for Protector {
+    fn latency_samples(&self) -> usize {
+        Protector::latency_samples(self)
+    }
+    fn process(&mut self, input: &[f32], out: &mut [f32]) {
+        Protector::process(self, input, out)
     }
 }

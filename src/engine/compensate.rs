@@ -1,0 +1,652 @@
+//! Nonlinear compensation from the model (issue 16): the drive voltage that makes the speaker
+//! move as its *reference* model would — the same model with the compensated effects switched
+//! off — by exact input–output linearisation of the state equations (Klippel's mirror filter,
+//! derived for this model in docs/compensation.md).
+//!
+//! How, at each internal instant (the host rate times the model's stability factor):
+//!
+//! 1. The reference model (the compensator's model with each compensated effect's strength
+//!    lowered by its compensation strength) is integrated (RK4) on the input: it gives the
+//!    desired motion x_d, v_d and acceleration a_d.
+//! 2. The speaker's other states (the L2 current i2, the creep deflections, the box and port,
+//!    the coil and magnet temperatures) are integrated by Heun's method *along the desired
+//!    motion*: they are what the speaker's states will be once it moves so.
+//! 3. The current is solved from the mechanical equation: the speaker's dv/dt at
+//!    (x_d, v_d, i, the states of 2.) equals a_d. The equation is [`dynamics::derivative`]'s
+//!    own, so every force term (Bl(x), bf(x)·i, the reluctance force, Kms(x), creep, the box)
+//!    is inverted where it is written (a chord iteration on the current).
+//! 4. The voltage is solved from the electrical equation: di/dt of the current of 3. (a
+//!    central difference, one instant of latency) equals the speaker's di/dt, which is affine
+//!    in the voltage (Re(T), Le(x)·g(i), the motional Le'(x)·v·i, R2(x)·(i − i2), Bl(x)·v).
+//!
+//! Doppler is compensated by time-warping the input: the reference is fed the drive delayed by
+//! `D + x_d/c` (a cubic Lagrange fractional delay), so that the sound the cone emits at τ is
+//! the reference's of τ − D − x(τ)/c and arrives at the listener with the constant delay
+//! r/c + D (model.md: p(t) = ρ/(2πr)·q̇(t − (r − x)/c)).
+//!
+//! The compensator is open loop: it never measures the speaker, so a model mismatch can only
+//! leave distortion, never make the loop unstable. Where the inverse needs more than the
+//! amplifier's voltage or current, the drive is blended back toward the uncompensated drive
+//! just enough (the blend releases over [`LIMIT_RELEASE_MS`]), and the samples are counted.
+//!
+//! Real-time contract: [`Compensator::process`] never allocates, locks or panics; non-finite
+//! input is silence; a non-finite internal result resets the compensator and passes the
+//! uncompensated drive; the latency is [`Compensator::latency_samples`].
+
+use super::doppler::DOPPLER_GUARD_M;
+use super::dynamics::{derivative_lanes, idx, Controls, LaneConsts, Plant, State, N_STATE};
+use super::integrator::rk4_lanes;
+use super::processor::{EngineError, ProcessorConfig};
+use super::smoothing::Smoother;
+use super::stability;
+use crate::model::{Effect, Speaker, Strengths, EFFECT_COUNT, SPEED_OF_SOUND_M_S};
+
+/// How fast the blend toward the uncompensated drive returns once the amplifier's limits
+/// allow the full compensation again (ms).
+pub const LIMIT_RELEASE_MS: f64 = 5.0;
+
+/// Ramp of a compensation strength or of [`Compensator::set_enabled`] (ms).
+pub const STRENGTH_RAMP_MS: f64 = 20.0;
+
+/// Largest current the compensator will ask for (A): beyond it the model is being asked for
+/// something no amplifier gives.
+const CURRENT_CAP_A: f64 = 1.0e3;
+
+/// The settings of a compensator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CompensateSettings {
+    /// How much of each effect is removed, in `[0, 1]` (1: the speaker moves as if the effect
+    /// were off; 0: not compensated).
+    pub strength: Strengths,
+    /// Largest voltage the amplifier gives (V, peak), > 0; `f64::INFINITY`: no limit.
+    pub max_volts: f64,
+    /// Largest current the amplifier gives (A, peak), > 0; `f64::INFINITY`: no limit.
+    pub max_amps: f64,
+}
+
+impl Default for CompensateSettings {
+    fn default() -> Self {
+        CompensateSettings {
+            strength: Strengths::all(),
+            max_volts: f64::INFINITY,
+            max_amps: f64::INFINITY,
+        }
+    }
+}
+
+/// A compensation setting that is not usable: which one and why.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("compensation setting `{field}`: {reason}")]
+pub struct CompensateError {
+    /// The setting (`effects`, `max_volts`, `max_amps`, or the text's item).
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+fn bad(field: &str, reason: impl Into<String>) -> CompensateError {
+    CompensateError {
+        field: field.into(),
+        reason: reason.into(),
+    }
+}
+
+impl CompensateSettings {
+    /// Parses the compensated effects: `all`, or a comma list of effect keys, each optionally
+    /// with a strength (`bl,kms=0.5,le`). Effects not named are not compensated.
+    pub fn parse_effects(text: &str) -> Result<Strengths, CompensateError> {
+        let text = text.trim();
+        if text.is_empty() || text.eq_ignore_ascii_case("all") {
+            return Ok(Strengths::all());
+        }
+        let mut s = Strengths::none();
+        for item in text.split(',').map(str::trim).filter(|i| !i.is_empty()) {
+            let (key, value) = match item.split_once('=') {
+                Some((k, v)) => (k.trim(), Some(v.trim())),
+                None => (item, None),
+            };
+            let effect = Effect::from_key(key).ok_or_else(|| {
+                bad(
+                    "effects",
+                    crate::model::UnknownEffect { key: key.into() }.to_string(),
+                )
+            })?;
+            let strength = match value {
+                None => 1.0,
+                Some(v) => v
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| (0.0..=1.0).contains(v))
+                    .ok_or_else(|| {
+                        bad(
+                            key,
+                            format!("strength `{v}` must be a number within [0, 1]"),
+                        )
+                    })?,
+            };
+            s = s.with(effect, strength);
+        }
+        Ok(s)
+    }
+
+    /// Parses the amplifier's limits `60V,20A` (either may be left out) into `self`.
+    pub fn parse_amplifier(mut self, text: &str) -> Result<CompensateSettings, CompensateError> {
+        for item in text.split(',').map(str::trim).filter(|i| !i.is_empty()) {
+            let lower = item.to_ascii_lowercase();
+            let (field, number) = if let Some(n) = lower.strip_suffix('v') {
+                ("max_volts", n)
+            } else if let Some(n) = lower.strip_suffix('a') {
+                ("max_amps", n)
+            } else {
+                return Err(bad(item, "write a voltage or a current, e.g. 60V,20A"));
+            };
+            let value = number
+                .trim()
+                .parse::<f64>()
+                .map_err(|_| bad(field, format!("`{item}` is not a number")))?;
+            if field == "max_volts" {
+                self.max_volts = value;
+            } else {
+                self.max_amps = value;
+            }
+        }
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Refuses settings the compensator cannot honour, naming the setting.
+    pub fn validate(&self) -> Result<(), CompensateError> {
+        for (field, v) in [("max_volts", self.max_volts), ("max_amps", self.max_amps)] {
+            if v.is_nan() || v <= 0.0 {
+                return Err(bad(field, format!("must be > 0, is {v}")));
+            }
+        }
+        for e in Effect::ALL {
+            let s = self.strength.get(e);
+            if !(0.0..=1.0).contains(&s) {
+                return Err(bad(
+                    e.key(),
+                    format!("strength must be within [0, 1], is {s}"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the solve of one instant leaves for the voltage of that instant.
+#[derive(Clone, Copy, Debug, Default)]
+struct Instant {
+    /// The current the speaker must carry (A).
+    current_a: f64,
+    /// The speaker's di/dt at 0 V (A/s) and its rise per volt (A/(s·V)).
+    di_at_0v: f64,
+    di_per_volt: f64,
+}
+
+/// The compensator. See the module docs.
+pub struct Compensator {
+    plant: Plant,
+    /// The speaker's strengths (as played) and the compensation strengths (smoothed).
+    speaker: Strengths,
+    comp: [Smoother; EFFECT_COUNT],
+    full: Controls,
+    reference: Controls,
+    kc_full: LaneConsts<f64>,
+    kc_reference: LaneConsts<f64>,
+    /// Doppler warp (samples per metre of x), 0 when Doppler is not compensated.
+    warp_samples_per_m: f64,
+    /// Internal steps per host sample and their length (s).
+    substeps: usize,
+    h_s: f64,
+    /// Reference state and the warped drive it was last fed (V).
+    z_ref: State,
+    u_ref: f64,
+    /// The speaker's states along the desired motion, and their rates.
+    shadow: State,
+    shadow_rate: State,
+    /// The last two internal instants (older first).
+    last: [Instant; 2],
+    /// The instant of the host sample waiting for the next current (one instant of latency).
+    pending: Instant,
+    pending_before_a: f64,
+    /// Input ring (V): the base delay `delay` and the warp read around it.
+    ring: Vec<f64>,
+    pos: usize,
+    delay: usize,
+    /// Largest Doppler warp (host samples), and the delay (host samples) from the emission of
+    /// a sound to the instant the engine reads the cone's position for it.
+    warp: usize,
+    reception: f64,
+    /// The pilot: the reference on the undelayed drive, whose displacement (ring, newest at
+    /// `pos`) tells the warp where the cone will be when its sound is received; run when the
+    /// speaker as played has Doppler and it is compensated (switched on later, it starts from
+    /// rest).
+    pilot: State,
+    pilot_u: f64,
+    pilot_x: Vec<f64>,
+    pilot_on: bool,
+    /// Amplifier limits, the blend toward the uncompensated drive (1 = fully compensated) and
+    /// its per-sample release.
+    max_volts: f64,
+    max_amps: f64,
+    blend: f64,
+    blend_release: f64,
+    limited_samples: u64,
+    /// Whether an instant of this host sample asked for more force than the motor gives.
+    unreached: bool,
+    /// Crossfade of [`Compensator::set_enabled`].
+    mix: Smoother,
+}
+
+impl Compensator {
+    /// A compensator for a speaker modelled by `model`, played with `strengths` by an engine
+    /// configured as `speaker_config` (its sample rate; whether its pressure carries the
+    /// propagation delay r/c, which sets when the cone's position is read for the Doppler
+    /// effect). Allocates.
+    pub fn new(
+        model: &Speaker,
+        strengths: Strengths,
+        speaker_config: &ProcessorConfig,
+        settings: &CompensateSettings,
+    ) -> Result<Compensator, EngineError> {
+        let sample_rate_hz = speaker_config.sample_rate_hz;
+        model.validate().map_err(EngineError::InvalidSpeaker)?;
+        settings
+            .validate()
+            .map_err(|e| EngineError::InvalidConfig(e.to_string()))?;
+        let fs = sample_rate_hz;
+        if !(fs.is_finite() && (1_000.0..=1_000_000.0).contains(&fs)) {
+            return Err(EngineError::InvalidConfig(format!(
+                "sample_rate_hz must be within 1 kHz … 1 MHz, is {fs}"
+            )));
+        }
+        let plant = Plant::new(model);
+        let all_on = Controls::cook(&plant, [1.0; EFFECT_COUNT], 0.0);
+        let range = (model.bl.range_m().0, model.bl.range_m().1);
+        let rho = stability::max_eigenvalue_per_s(&plant, &all_on, range);
+        let substeps = stability::required_factor(rho, fs, 1) as usize;
+        // The engine reads the cone's position for the Doppler delay when the sound is
+        // received, `reception` host samples after it was emitted (doppler.rs).
+        let reception = if speaker_config.propagation_delay {
+            model.mic_distance_m.max(DOPPLER_GUARD_M) / SPEED_OF_SOUND_M_S * fs
+        } else {
+            (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil()
+        };
+        let warp = (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil() as usize;
+        let delay = reception.ceil() as usize + warp + 2;
+        let ramp = (STRENGTH_RAMP_MS * 1e-3 * fs).round() as u32;
+        let mut comp = [Smoother::new(0.0, ramp); EFFECT_COUNT];
+        for e in Effect::ALL {
+            comp[e.index()] = Smoother::new(settings.strength.get(e), ramp);
+        }
+        let mut c = Compensator {
+            kc_full: LaneConsts::cook(&plant, &all_on),
+            kc_reference: LaneConsts::cook(&plant, &all_on),
+            full: all_on,
+            reference: all_on,
+            plant,
+            speaker: strengths,
+            comp,
+            warp_samples_per_m: 0.0,
+            substeps,
+            h_s: 1.0 / (substeps as f64 * fs),
+            z_ref: [0.0; N_STATE],
+            u_ref: 0.0,
+            shadow: [0.0; N_STATE],
+            shadow_rate: [0.0; N_STATE],
+            last: [Instant::default(); 2],
+            pending: Instant::default(),
+            pending_before_a: 0.0,
+            ring: vec![0.0; delay + warp + 4],
+            pos: 0,
+            delay,
+            warp,
+            reception,
+            pilot: [0.0; N_STATE],
+            pilot_u: 0.0,
+            pilot_x: vec![0.0; delay + warp + 4],
+            pilot_on: strengths.get(Effect::Doppler) > 0.0,
+            max_volts: settings.max_volts,
+            max_amps: settings.max_amps,
+            blend: 1.0,
+            blend_release: 1.0 / (LIMIT_RELEASE_MS * 1e-3 * fs).max(1.0),
+            limited_samples: 0,
+            unreached: false,
+            mix: Smoother::new(1.0, ramp),
+        };
+        c.recook();
+        c.reset();
+        Ok(c)
+    }
+
+    /// Host samples by which the compensated drive lags the input: the Doppler warp's base
+    /// delay and one sample for the current's central difference.
+    pub fn latency_samples(&self) -> usize {
+        self.delay + 1
+    }
+
+    /// Internal steps per host sample (from the model's fastest eigenvalue).
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// Host samples on which the amplifier's limits made the compensator give way (since the
+    /// start or the last reset): a meter.
+    pub fn limited_samples(&self) -> u64 {
+        self.limited_samples
+    }
+
+    /// How much of the compensation the last sample carried (0 … 1; below 1 while the
+    /// amplifier's limits are reached).
+    pub fn blend(&self) -> f64 {
+        self.blend
+    }
+
+    /// Compensation strength of one effect, clamped to `[0, 1]`; ramped over
+    /// [`STRENGTH_RAMP_MS`]; NaN ignored. Never allocates.
+    pub fn set_strength(&mut self, effect: Effect, strength: f64) {
+        if !strength.is_nan() {
+            self.comp[effect.index()].set_target(strength.clamp(0.0, 1.0));
+        }
+    }
+
+    /// Switches the compensation on or off while audio runs (off: the drive is only delayed by
+    /// the latency), crossfading over [`STRENGTH_RAMP_MS`]. The model keeps running either
+    /// way. Never allocates.
+    pub fn set_enabled(&mut self, on: bool) {
+        self.mix.set_target(if on { 1.0 } else { 0.0 });
+    }
+
+    /// Returns to rest. Never allocates.
+    pub fn reset(&mut self) {
+        for s in &mut self.comp {
+            s.snap();
+        }
+        self.mix.snap();
+        self.recook();
+        self.z_ref = [0.0; N_STATE];
+        self.u_ref = 0.0;
+        self.shadow = [0.0; N_STATE];
+        self.shadow_rate = self.rates(&self.shadow, 0.0).0;
+        let rest = self.instant_at(&self.shadow.clone(), 0.0).0;
+        self.last = [rest; 2];
+        self.pending = rest;
+        self.pending_before_a = 0.0;
+        self.ring.iter_mut().for_each(|v| *v = 0.0);
+        self.pos = 0;
+        self.pilot = [0.0; N_STATE];
+        self.pilot_u = 0.0;
+        self.pilot_x.iter_mut().for_each(|v| *v = 0.0);
+        self.blend = 1.0;
+        self.limited_samples = 0;
+    }
+
+    /// Compensates a block of drive (V): `out[k]` is the compensated drive
+    /// `latency_samples()` samples earlier. Never allocates, locks or panics.
+    pub fn process(&mut self, input: &[f32], out: &mut [f32]) {
+        for (u, o) in input.iter().zip(out.iter_mut()) {
+            *o = self.tick(*u) as f32;
+        }
+    }
+
+    /// Cooks the speaker's and the reference's controls from the strengths.
+    fn recook(&mut self) {
+        let mut full = [0.0; EFFECT_COUNT];
+        let mut reference = [0.0; EFFECT_COUNT];
+        for e in Effect::ALL {
+            let s = self.speaker.get(e).clamp(0.0, 1.0);
+            full[e.index()] = s;
+            reference[e.index()] = s * (1.0 - self.comp[e.index()].value());
+        }
+        self.full = Controls::cook(&self.plant, full, 0.0);
+        self.reference = Controls::cook(&self.plant, reference, 0.0);
+        self.kc_full = LaneConsts::cook(&self.plant, &self.full);
+        self.kc_reference = LaneConsts::cook(&self.plant, &self.reference);
+        let doppler = full[Effect::Doppler.index()] - reference[Effect::Doppler.index()];
+        self.warp_samples_per_m = doppler / (self.h_s * self.substeps as f64) / SPEED_OF_SOUND_M_S;
+    }
+
+    /// The speaker's state rates at `z` under the voltage `u_v`.
+    #[inline(always)]
+    fn rates(&self, z: &State, u_v: f64) -> (State, f64) {
+        derivative_lanes::<f64, false>(&self.plant, &self.full, &self.kc_full, z, u_v)
+    }
+
+    /// The electrical equation's terms at `z` (current set), and the state's rates at 0 V.
+    #[inline(always)]
+    fn instant_at(&self, z: &State, current_a: f64) -> (Instant, State) {
+        let rates = self.rates(z, 0.0).0;
+        let d1 = self.rates(z, 1.0).0[idx::I];
+        let instant = Instant {
+            current_a,
+            di_at_0v: rates[idx::I],
+            di_per_volt: d1 - rates[idx::I],
+        };
+        (instant, rates)
+    }
+
+    fn tick(&mut self, u_in: f32) -> f64 {
+        if self.comp.iter().any(Smoother::is_smoothing) {
+            for s in &mut self.comp {
+                s.next_value();
+            }
+            self.recook();
+        }
+        let u = if u_in.is_finite() {
+            f64::from(u_in)
+        } else {
+            0.0
+        };
+        let len = self.ring.len();
+        self.ring[self.pos] = u;
+        let uncompensated = self.ring[(self.pos + len - self.delay - 1) % len];
+        if self.pilot_on && self.comp[Effect::Doppler.index()].target() > 0.0 {
+            self.step_pilot(u);
+        }
+        let warped = self.warped_input();
+        self.pos = (self.pos + 1) % len;
+
+        let from = self.u_ref;
+        let m = self.substeps as f64;
+        let mut compensated = 0.0;
+        for k in 1..=self.substeps {
+            let at = |f: f64| from + (warped - from) * f;
+            self.step(
+                at((k as f64 - 1.0) / m),
+                at((k as f64 - 0.5) / m),
+                at(k as f64 / m),
+            );
+            if k == 1 {
+                // The voltage of the previous host instant: its current's central difference.
+                let di_dt = (self.last[1].current_a - self.pending_before_a) / (2.0 * self.h_s);
+                compensated = (di_dt - self.pending.di_at_0v) / self.pending.di_per_volt;
+            }
+        }
+        self.u_ref = warped;
+        self.pending = self.last[1];
+        self.pending_before_a = self.last[0].current_a;
+
+        let mix = self.mix.next_value();
+        if !compensated.is_finite() || !self.shadow[idx::I].is_finite() {
+            self.restart();
+            return uncompensated;
+        }
+        self.limit(uncompensated, compensated, mix)
+    }
+
+    /// The drive blended back toward the uncompensated one where the amplifier's limits need
+    /// it; counts the samples.
+    fn limit(&mut self, uncompensated: f64, compensated: f64, mix: f64) -> f64 {
+        let wanted = uncompensated + mix * (compensated - uncompensated);
+        let mut allowed = 1.0f64;
+        if wanted.abs() > self.max_volts {
+            // The largest share of the correction that stays within the voltage limit (0 when
+            // even the uncompensated drive exceeds it: that is then clipped).
+            let room = self.max_volts - uncompensated.abs().min(self.max_volts);
+            let need = (wanted - uncompensated).abs();
+            allowed = allowed.min(if need > 0.0 { room / need } else { 0.0 });
+        }
+        let current = self.pending.current_a.abs();
+        if current > self.max_amps {
+            allowed = allowed.min(self.max_amps / current);
+        }
+        if std::mem::take(&mut self.unreached) {
+            // The motor cannot give the force: no share of this inverse is right.
+            allowed = 0.0;
+        }
+        if allowed < 1.0 {
+            self.limited_samples += 1;
+        }
+        self.blend = allowed.min(self.blend + self.blend_release).clamp(0.0, 1.0);
+        let out = uncompensated + self.blend * (wanted - uncompensated);
+        out.clamp(-self.max_volts, self.max_volts)
+    }
+
+    /// After a non-finite result: back to rest, keeping the input ring and the meters.
+    fn restart(&mut self) {
+        let (ring, pos, limited) = (
+            std::mem::take(&mut self.ring),
+            self.pos,
+            self.limited_samples,
+        );
+        self.reset();
+        self.ring = ring;
+        self.pos = pos;
+        self.limited_samples = limited + 1;
+    }
+
+    /// The pilot's step to the newest input sample (RK4 substeps, the drive linear between
+    /// samples); its displacement goes into its ring.
+    fn step_pilot(&mut self, u: f64) {
+        let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
+        let (from, m) = (self.pilot_u, self.substeps as f64);
+        for k in 1..=self.substeps {
+            let at = |f: f64| from + (u - from) * f;
+            let (a, b, e) = (
+                at((k as f64 - 1.0) / m),
+                at((k as f64 - 0.5) / m),
+                at(k as f64 / m),
+            );
+            self.pilot = rk4_lanes::<f64, false>(p, c, kc, &self.pilot, a, b, e, self.h_s).0;
+        }
+        self.pilot_u = u;
+        self.pilot_x[self.pos] = self.pilot[idx::X];
+    }
+
+    /// The input delayed by the base delay plus the Doppler warp `x/c` (cubic Lagrange), `x`
+    /// the pilot's displacement when the sound the reference is about to make is received.
+    fn warped_input(&self) -> f64 {
+        let len = self.ring.len();
+        let x_m = if self.warp_samples_per_m != 0.0 {
+            // The reference's next instant consumes the input `delay` samples old; its sound
+            // is received `reception` samples later: the pilot `delay − reception` ago.
+            let back = self.delay as f64 - self.reception;
+            let (whole, t) = (back.floor(), back - back.floor());
+            let plen = self.pilot_x.len();
+            let at = |k: usize| self.pilot_x[(self.pos + 2 * plen - k) % plen];
+            let w = whole as usize;
+            at(w) + t * (at(w + 1) - at(w))
+        } else {
+            0.0
+        };
+        let (lo, hi) = (
+            (self.delay - self.warp) as f64,
+            (self.delay + self.warp) as f64,
+        );
+        let d = (self.delay as f64 + self.warp_samples_per_m * x_m).clamp(lo, hi);
+        let whole = d.floor();
+        let t = d - whole;
+        // Samples at delays whole − 1, whole, whole + 1, whole + 2; t ∈ [0, 1) from `whole`.
+        let at = |k: usize| self.ring[(self.pos + 2 * len - k) % len];
+        let w = whole as usize;
+        let (y0, y1, y2, y3) = (at(w - 1), at(w), at(w + 1), at(w + 2));
+        let (a, b, c, e) = (t + 1.0, t, t - 1.0, t - 2.0);
+        -y0 * b * c * e / 6.0 + y1 * a * c * e / 2.0 - y2 * a * b * e / 2.0 + y3 * a * b * c / 6.0
+    }
+
+    /// One internal instant: the reference, the speaker's states along it, its current.
+    fn step(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
+        let h = self.h_s;
+        let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
+        self.z_ref = rk4_lanes::<f64, false>(p, c, kc, &self.z_ref, u_start, u_mid, u_end, h).0;
+        let a_d = derivative_lanes::<f64, false>(p, c, kc, &self.z_ref, u_end).0[idx::V];
+
+        // Heun along the desired motion: predict the states, solve the current, correct.
+        let active = self.plant.active_states;
+        let mut z = self.shadow;
+        for (zn, rn) in z[idx::I2..active]
+            .iter_mut()
+            .zip(&self.shadow_rate[idx::I2..])
+        {
+            *zn += h * rn;
+        }
+        z[idx::X] = self.z_ref[idx::X];
+        z[idx::V] = self.z_ref[idx::V];
+        let guess = 2.0 * self.last[1].current_a - self.last[0].current_a;
+        let (current, reached) = self.solve_current(&mut z, a_d, guess);
+        self.unreached |= !reached;
+        z[idx::I] = current;
+        let (instant, rate) = self.instant_at(&z, current);
+        let (old, old_rate) = (&self.shadow[idx::I2..], &self.shadow_rate[idx::I2..]);
+        for (n, zn) in z[idx::I2..active].iter_mut().enumerate() {
+            *zn = old[n] + 0.5 * h * (old_rate[n] + rate[idx::I2 + n]);
+        }
+        self.shadow = z;
+        self.shadow_rate = rate;
+        self.last = [self.last[1], instant];
+    }
+
+    /// The current (A) for which the speaker's dv/dt at `z` is `a_d` (m/s²), and whether the
+    /// motor can give that force at all. dv/dt is quadratic in the current but for the current
+    /// law Le(i) ((Bl + bf·i)·i and the reluctance force ½·Le'·i²): it is sampled at −s, 0, s
+    /// (s = |guess| or 1 A), the quadratic's root on the branch through 0 taken, and corrected
+    /// once by Newton when Le(i) acts. Where the force asked for lies beyond the quadratic's
+    /// vertex (flux modulation caps the force a coil far out can give), the vertex is taken.
+    fn solve_current(&self, z: &mut State, a_d: f64, guess: f64) -> (f64, bool) {
+        let accel = |z: &mut State, i: f64| {
+            z[idx::I] = i;
+            self.rates(z, 0.0).0[idx::V]
+        };
+        let s = if guess.is_finite() {
+            guess.abs().clamp(1.0, CURRENT_CAP_A)
+        } else {
+            1.0
+        };
+        let (a_minus, a_0, a_plus) = (accel(z, -s), accel(z, 0.0), accel(z, s));
+        let b = (a_plus - a_minus) / (2.0 * s);
+        let c = (a_plus + a_minus - 2.0 * a_0) / (2.0 * s * s);
+        if !(b.is_finite() && c.is_finite() && b > 0.0) {
+            return (0.0, true);
+        }
+        let need = a_d - a_0;
+        let disc = b * b + 4.0 * c * need;
+        let (mut i, reached) = if disc >= 0.0 {
+            (2.0 * need / (b + disc.sqrt()), true)
+        } else {
+            (-b / (2.0 * c), false)
+        };
+        if reached && self.current_law_acts() {
+            let slope = b + 2.0 * c * i;
+            if slope > 0.0 {
+                i += (a_d - accel(z, i)) / slope;
+            }
+        }
+        let capped = i.clamp(-CURRENT_CAP_A, CURRENT_CAP_A);
+        (capped, reached && capped == i)
+    }
+
+    /// Whether the current law Le(i) is part of the speaker's model as played.
+    fn current_law_acts(&self) -> bool {
+        self.plant.le_i.is_some() && self.full.strength[Effect::LeCurrent.index()] > 0.0
+    }
+}
+
+impl super::stage::DriveStage for Compensator {
+    fn latency_samples(&self) -> usize {
+        Compensator::latency_samples(self)
+    }
+    fn process(&mut self, input: &[f32], out: &mut [f32]) {
+        Compensator::process(self, input, out)
+    }
+}
