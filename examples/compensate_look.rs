@@ -1,7 +1,9 @@
 //! The tables of docs/compensation.md: both paper drivers with and without the compensator,
 //! its model exact or 5 % off (`synthetic::mismatched`, seed 7), measured on the engine fed
-//! the compensated drive; and the compensator's cost.
-//! Run: `cargo run --release --example compensate_look`.
+//! the compensated drive; and the compensator's cost. With `--plots`, also the figures
+//! `docs/img/compensation-thd.{svg,png}` (Driver A, THD against frequency) and
+//! `docs/img/compensation-imd.{svg,png}` (Driver B, d2 and d3 against the high tone).
+//! Run: `cargo run --release --example compensate_look [-- --plots]`.
 
 use std::time::Instant;
 use voicecoil::analysis::iec::{
@@ -11,6 +13,9 @@ use voicecoil::analysis::spectrum::Spectrum;
 use voicecoil::engine::compensate::{CompensateSettings, Compensator};
 use voicecoil::engine::{render_offline, ProcessorConfig};
 use voicecoil::model::{Effect, Speaker, Strengths};
+use voicecoil::report::plot::{
+    render_svg_sized, write_png, LegendPlace, Look, PlotSpec, Scale, Series, PLOT_SIZE_PX,
+};
 use voicecoil::stimulus::Stimulus;
 use voicecoil::synthetic::mismatched;
 
@@ -54,7 +59,137 @@ fn speaker(spk: &Speaker, played: Strengths, volts: &[f32]) -> (Spectrum, Spectr
     (Spectrum::from_block(&x), Spectrum::from_block(&p), engine_s)
 }
 
+/// A solid and a dashed curve.
+fn push_pair(series: &mut Vec<Series>, labels: [String; 2], points: [Vec<(f64, f64)>; 2]) {
+    for ((label, points), dashed) in labels.into_iter().zip(points).zip([false, true]) {
+        series.push(Series {
+            label,
+            points,
+            dashed,
+        });
+    }
+}
+
+/// `<stem>.svg` and `<stem>.png` of `series` (log frequency against dB) with `[title, x label,
+/// y label]`, the legend below the plot (off the data).
+fn write_figure(stem: &str, text: [&str; 3], series: &[Series]) {
+    let spec = &PlotSpec {
+        title: text[0].into(),
+        x_label: text[1].into(),
+        y_label: text[2].into(),
+        x_scale: Scale::Log,
+        y_scale: Scale::Linear,
+        markers: Vec::new(),
+    };
+    let look = Look {
+        legend: LegendPlace::Below,
+        ..Look::default()
+    };
+    let size = (PLOT_SIZE_PX.0, PLOT_SIZE_PX.1 + 120);
+    let svg = render_svg_sized(spec, &look, series, size).unwrap();
+    std::fs::write(format!("{stem}.svg"), svg).unwrap();
+    write_png(
+        std::path::Path::new(&format!("{stem}.png")),
+        spec,
+        &look,
+        series,
+        size,
+    )
+    .unwrap();
+}
+
+/// The three drives of a figure: plain, exact model, 5 % off.
+const MODELS: [(&str, Option<f64>); 3] = [
+    ("plain", None),
+    ("exact", Some(0.0)),
+    ("5 % off", Some(0.05)),
+];
+
+/// Driver A, 15 V: THD of the pressure (everything compensated, solid) and of the displacement
+/// (Doppler left, dashed) against frequency.
+fn thd_figure(a: &Speaker) {
+    let no_doppler = Strengths::all().with(Effect::Doppler, 0.0);
+    let freqs = [20usize, 25, 30, 35, 40, 50, 60, 70, 85, 100, 120, 150, 200];
+    let mut series = Vec::new();
+    for (label, off) in MODELS {
+        let (mut p, mut x) = (Vec::new(), Vec::new());
+        for f0 in freqs {
+            let volts = drive_of(&format!("sine {f0}Hz 15V"), 3.0);
+            let (vp, _, _) = drive(
+                a,
+                Strengths::all(),
+                off.map(|o| (Strengths::all(), o)),
+                &volts,
+            );
+            let (vx, _, _) = drive(a, Strengths::all(), off.map(|o| (no_doppler, o)), &volts);
+            let thd = |s: &Spectrum| db(total_harmonic_distortion(s, f0, 10).unwrap());
+            p.push((f0 as f64, thd(&speaker(a, Strengths::all(), &vp).1)));
+            x.push((f0 as f64, thd(&speaker(a, Strengths::all(), &vx).0)));
+        }
+        push_pair(
+            &mut series,
+            [
+                format!("pressure, {label}"),
+                format!("displacement, {label}"),
+            ],
+            [p, x],
+        );
+    }
+    write_figure(
+        "docs/img/compensation-thd",
+        [
+            "Driver A, 15 V: THD with and without compensation",
+            "frequency f / Hz",
+            "THD / dB",
+        ],
+        &series,
+    );
+}
+
+/// Driver B, 20 Hz 8 V + f1 4 V (heating off): d2 and d3 of the pressure against f1.
+fn imd_figure(b: &Speaker) {
+    let played = Strengths::all().with(Effect::Heating, 0.0);
+    let highs = [200usize, 300, 500, 700, 1000, 1500, 2000];
+    let mut series = Vec::new();
+    for (label, off) in MODELS {
+        let (mut d2, mut d3) = (Vec::new(), Vec::new());
+        for f1 in highs {
+            let volts = drive_of(&format!("two-tone 20Hz@8V {f1}Hz@4V"), 3.0);
+            let (vp, _, _) = drive(b, played, off.map(|o| (Strengths::all(), o)), &volts);
+            let sp = speaker(b, played, &vp).1;
+            let d = |n| db(modulation_distortion(&sp, 20, f1, n).unwrap());
+            d2.push((f1 as f64, d(2)));
+            d3.push((f1 as f64, d(3)));
+        }
+        push_pair(
+            &mut series,
+            [format!("d2, {label}"), format!("d3, {label}")],
+            [d2, d3],
+        );
+    }
+    write_figure(
+        "docs/img/compensation-imd",
+        [
+            "Driver B, 20 Hz 8 V + f1 4 V: pressure IMD with and without compensation",
+            "high tone f1 / Hz",
+            "modulation distortion / dB",
+        ],
+        &series,
+    );
+}
+
 fn main() {
+    if std::env::args().any(|a| a == "--plots") {
+        std::fs::create_dir_all("docs/img").unwrap();
+        let a = Speaker::from_preset_file(std::path::Path::new("presets/driver-a.toml")).unwrap();
+        let b = Speaker::from_preset_file(std::path::Path::new("presets/driver-b.toml")).unwrap();
+        thd_figure(&a);
+        imd_figure(&b);
+        println!(
+            "wrote docs/img/compensation-thd.{{svg,png}} and docs/img/compensation-imd.{{svg,png}}"
+        );
+        return;
+    }
     let no_doppler = Strengths::all().with(Effect::Doppler, 0.0);
     let a = Speaker::from_preset_file(std::path::Path::new("presets/driver-a.toml")).unwrap();
     println!("Driver A, 15 V single tones; x: Doppler not compensated, p: everything compensated");

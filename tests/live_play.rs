@@ -5,6 +5,7 @@
 
 use std::path::PathBuf;
 use std::process::Command;
+use voicecoil::engine::compensate::{CompensateSettings, Compensator};
 use voicecoil::engine::protect::{ProtectSettings, Protector};
 use voicecoil::engine::{Processor, ProcessorConfig};
 use voicecoil::model::{Speaker, Strengths};
@@ -152,6 +153,42 @@ fn play_protect_puts_the_protection_stage_before_the_speaker() {
     assert_device_equals_engine(&protected, rate, channels, &format, &samples);
     let last = stderr.rsplit('\r').next().unwrap_or("");
     assert!(last.contains("| protection -"), "status: {last}");
+}
+
+/// `play --compensate … --protect …`: the device gets the engine fed with the compensation's
+/// output put through the protection (the same stages run directly, in that order), and the
+/// status line says the compensation is on.
+#[test]
+fn play_compensate_puts_the_compensation_before_the_protection() {
+    let (frames, stim) = (24_000usize, "two-tone 50Hz@6V 1kHz@2V");
+    let settings = "x=3mm";
+    let (rate, channels, format, samples, stderr) = device_output(
+        stim,
+        frames,
+        &["--compensate", "bl,kms,le", "--protect", settings],
+    );
+    let volts = Stimulus::parse(stim).unwrap().render(rate, frames);
+    let speaker = Speaker::from_preset_file(&root().join("presets/driver-b.toml")).unwrap();
+    let c = CompensateSettings {
+        strength: CompensateSettings::parse_effects("bl,kms,le").unwrap(),
+        ..CompensateSettings::default()
+    };
+    let mut comp =
+        Compensator::new(&speaker, Strengths::all(), &ProcessorConfig::new(rate), &c).unwrap();
+    let mut compensated = vec![0.0f32; frames];
+    comp.process(&volts, &mut compensated);
+    let changed = volts[..frames - 20]
+        .iter()
+        .zip(&compensated[comp.latency_samples()..])
+        .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+    assert!(changed > 0.05, "the compensation did not act: {changed} V");
+    let s = ProtectSettings::parse(settings).unwrap();
+    let mut stage = Protector::new(&speaker, Strengths::all(), rate, &s).unwrap();
+    let mut protected = vec![0.0f32; frames];
+    stage.process(&compensated, &mut protected);
+    assert_device_equals_engine(&protected, rate, channels, &format, &samples);
+    let last = stderr.rsplit('\r').next().unwrap_or("");
+    assert!(last.contains("| compensation on"), "status: {last}");
 }
 
 #[test]

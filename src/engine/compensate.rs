@@ -19,10 +19,12 @@
 //!    central difference, one instant of latency) equals the speaker's di/dt, which is affine
 //!    in the voltage (Re(T), Le(x)·g(i), the motional Le'(x)·v·i, R2(x)·(i − i2), Bl(x)·v).
 //!
-//! Doppler is compensated by time-warping the input: the reference is fed the drive delayed by
-//! `D + x_d/c` (a cubic Lagrange fractional delay), so that the sound the cone emits at τ is
-//! the reference's of τ − D − x(τ)/c and arrives at the listener with the constant delay
-//! r/c + D (model.md: p(t) = ρ/(2πr)·q̇(t − (r − x)/c)).
+//! Doppler is compensated by time-warping the desired motion: the reference runs `delay` host
+//! samples ahead of the inverse, and the inverse reads its trajectory (x, v, a) earlier by
+//! `x/c`, with x where the cone will be when the sound is received (the engine reads the
+//! cone's position then: model.md, p(t) = ρ/(2πr)·q̇(t − D0 + x(t)/c)). The cone then emits
+//! at τ what the reference emits at τ − x/c, and the listener hears the reference delayed by
+//! a constant.
 //!
 //! The compensator is open loop: it never measures the speaker, so a model mismatch can only
 //! leave distortion, never make the loop unstable. Where the inverse needs more than the
@@ -47,6 +49,11 @@ pub const LIMIT_RELEASE_MS: f64 = 5.0;
 
 /// Ramp of a compensation strength or of [`Compensator::set_enabled`] (ms).
 pub const STRENGTH_RAMP_MS: f64 = 20.0;
+
+/// Corner of the spring that keeps the Doppler warp's change of the desired displacement from
+/// drifting (Hz): far below the band where Doppler matters, so that there the change is the
+/// double integral of the warped acceleration.
+pub const DOPPLER_SPRING_HZ: f64 = 2.0;
 
 /// Largest current the compensator will ask for (A): beyond it the model is being asked for
 /// something no amplifier gives.
@@ -199,9 +206,18 @@ pub struct Compensator {
     /// Internal steps per host sample and their length (s).
     substeps: usize,
     h_s: f64,
-    /// Reference state and the warped drive it was last fed (V).
+    /// Reference state and the drive it was last fed (V).
     z_ref: State,
     u_ref: f64,
+    /// The reference's trajectory (x, v, a) of the last internal instants, newest at
+    /// `traj_pos`: the inverse reads it `delay` host samples back, time-warped for Doppler.
+    traj: Vec<[f64; 3]>,
+    traj_pos: usize,
+    /// The Doppler warp's change of the desired displacement (m) and velocity (m/s).
+    dx: f64,
+    dv: f64,
+    /// The slow mean of the warp's change of acceleration (m/s²).
+    da_mean: f64,
     /// The speaker's states along the desired motion, and their rates.
     shadow: State,
     shadow_rate: State,
@@ -210,22 +226,15 @@ pub struct Compensator {
     /// The instant of the host sample waiting for the next current (one instant of latency).
     pending: Instant,
     pending_before_a: f64,
-    /// Input ring (V): the base delay `delay` and the warp read around it.
+    /// Input ring (V, host rate) for the uncompensated drive, `delay + 1` samples back.
     ring: Vec<f64>,
     pos: usize,
+    /// How far the inverse runs behind the reference (host samples), the largest Doppler warp
+    /// (host samples), and the delay (host samples) from the emission of a sound to the
+    /// instant the engine reads the cone's position for it.
     delay: usize,
-    /// Largest Doppler warp (host samples), and the delay (host samples) from the emission of
-    /// a sound to the instant the engine reads the cone's position for it.
     warp: usize,
     reception: f64,
-    /// The pilot: the reference on the undelayed drive, whose displacement (ring, newest at
-    /// `pos`) tells the warp where the cone will be when its sound is received; run when the
-    /// speaker as played has Doppler and it is compensated (switched on later, it starts from
-    /// rest).
-    pilot: State,
-    pilot_u: f64,
-    pilot_x: Vec<f64>,
-    pilot_on: bool,
     /// Amplifier limits, the blend toward the uncompensated drive (1 = fully compensated) and
     /// its per-sample release.
     max_volts: f64,
@@ -293,20 +302,21 @@ impl Compensator {
             h_s: 1.0 / (substeps as f64 * fs),
             z_ref: [0.0; N_STATE],
             u_ref: 0.0,
+            traj: vec![[0.0; 3]; substeps * (delay + warp + 4)],
+            traj_pos: 0,
+            dx: 0.0,
+            dv: 0.0,
+            da_mean: 0.0,
             shadow: [0.0; N_STATE],
             shadow_rate: [0.0; N_STATE],
             last: [Instant::default(); 2],
             pending: Instant::default(),
             pending_before_a: 0.0,
-            ring: vec![0.0; delay + warp + 4],
+            ring: vec![0.0; delay + 2],
             pos: 0,
             delay,
             warp,
             reception,
-            pilot: [0.0; N_STATE],
-            pilot_u: 0.0,
-            pilot_x: vec![0.0; delay + warp + 4],
-            pilot_on: strengths.get(Effect::Doppler) > 0.0,
             max_volts: settings.max_volts,
             max_amps: settings.max_amps,
             blend: 1.0,
@@ -375,9 +385,11 @@ impl Compensator {
         self.pending_before_a = 0.0;
         self.ring.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
-        self.pilot = [0.0; N_STATE];
-        self.pilot_u = 0.0;
-        self.pilot_x.iter_mut().for_each(|v| *v = 0.0);
+        self.traj.iter_mut().for_each(|t| *t = [0.0; 3]);
+        self.traj_pos = 0;
+        self.dx = 0.0;
+        self.dv = 0.0;
+        self.da_mean = 0.0;
         self.blend = 1.0;
         self.limited_samples = 0;
     }
@@ -440,30 +452,24 @@ impl Compensator {
         };
         let len = self.ring.len();
         self.ring[self.pos] = u;
-        let uncompensated = self.ring[(self.pos + len - self.delay - 1) % len];
-        if self.pilot_on && self.comp[Effect::Doppler.index()].target() > 0.0 {
-            self.step_pilot(u);
-        }
-        let warped = self.warped_input();
+        let uncompensated = self.ring[(self.pos + 1) % len];
         self.pos = (self.pos + 1) % len;
 
         let from = self.u_ref;
         let m = self.substeps as f64;
         let mut compensated = 0.0;
         for k in 1..=self.substeps {
-            let at = |f: f64| from + (warped - from) * f;
-            self.step(
-                at((k as f64 - 1.0) / m),
-                at((k as f64 - 0.5) / m),
-                at(k as f64 / m),
-            );
+            let at = |f: f64| from + (u - from) * f;
+            let kf = k as f64;
+            self.advance_reference(at((kf - 1.0) / m), at((kf - 0.5) / m), at(kf / m));
+            self.invert();
             if k == 1 {
                 // The voltage of the previous host instant: its current's central difference.
                 let di_dt = (self.last[1].current_a - self.pending_before_a) / (2.0 * self.h_s);
                 compensated = (di_dt - self.pending.di_at_0v) / self.pending.di_per_volt;
             }
         }
-        self.u_ref = warped;
+        self.u_ref = u;
         self.pending = self.last[1];
         self.pending_before_a = self.last[0].current_a;
 
@@ -516,62 +522,79 @@ impl Compensator {
         self.limited_samples = limited + 1;
     }
 
-    /// The pilot's step to the newest input sample (RK4 substeps, the drive linear between
-    /// samples); its displacement goes into its ring.
-    fn step_pilot(&mut self, u: f64) {
+    /// One internal step of the reference on the undelayed drive; its (x, v, a) go into the
+    /// trajectory ring.
+    fn advance_reference(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
         let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
-        let (from, m) = (self.pilot_u, self.substeps as f64);
-        for k in 1..=self.substeps {
-            let at = |f: f64| from + (u - from) * f;
-            let (a, b, e) = (
-                at((k as f64 - 1.0) / m),
-                at((k as f64 - 0.5) / m),
-                at(k as f64 / m),
-            );
-            self.pilot = rk4_lanes::<f64, false>(p, c, kc, &self.pilot, a, b, e, self.h_s).0;
-        }
-        self.pilot_u = u;
-        self.pilot_x[self.pos] = self.pilot[idx::X];
+        let h = self.h_s;
+        self.z_ref = rk4_lanes::<f64, false>(p, c, kc, &self.z_ref, u_start, u_mid, u_end, h).0;
+        let a = derivative_lanes::<f64, false>(p, c, kc, &self.z_ref, u_end).0[idx::V];
+        self.traj_pos = (self.traj_pos + 1) % self.traj.len();
+        self.traj[self.traj_pos] = [self.z_ref[idx::X], self.z_ref[idx::V], a];
     }
 
-    /// The input delayed by the base delay plus the Doppler warp `x/c` (cubic Lagrange), `x`
-    /// the pilot's displacement when the sound the reference is about to make is received.
-    fn warped_input(&self) -> f64 {
-        let len = self.ring.len();
-        let x_m = if self.warp_samples_per_m != 0.0 {
-            // The reference's next instant consumes the input `delay` samples old; its sound
-            // is received `reception` samples later: the pilot `delay − reception` ago.
-            let back = self.delay as f64 - self.reception;
-            let (whole, t) = (back.floor(), back - back.floor());
-            let plen = self.pilot_x.len();
-            let at = |k: usize| self.pilot_x[(self.pos + 2 * plen - k) % plen];
-            let w = whole as usize;
-            at(w) + t * (at(w + 1) - at(w))
-        } else {
-            0.0
-        };
-        let (lo, hi) = (
-            (self.delay - self.warp) as f64,
-            (self.delay + self.warp) as f64,
-        );
-        let d = (self.delay as f64 + self.warp_samples_per_m * x_m).clamp(lo, hi);
-        let whole = d.floor();
-        let t = d - whole;
-        // Samples at delays whole − 1, whole, whole + 1, whole + 2; t ∈ [0, 1) from `whole`.
-        let at = |k: usize| self.ring[(self.pos + 2 * len - k) % len];
+    /// The trajectory `back` internal instants before the newest (cubic Lagrange between
+    /// instants; exact at whole instants).
+    #[inline(always)]
+    fn trajectory(&self, back: f64) -> [f64; 3] {
+        let len = self.traj.len();
+        let (whole, t) = (back.floor(), back - back.floor());
+        let at = |k: usize| self.traj[(self.traj_pos + 2 * len - k) % len];
         let w = whole as usize;
+        if t == 0.0 {
+            return at(w);
+        }
         let (y0, y1, y2, y3) = (at(w - 1), at(w), at(w + 1), at(w + 2));
         let (a, b, c, e) = (t + 1.0, t, t - 1.0, t - 2.0);
-        -y0 * b * c * e / 6.0 + y1 * a * c * e / 2.0 - y2 * a * b * e / 2.0 + y3 * a * b * c / 6.0
+        let (w0, w1, w2, w3) = (
+            -b * c * e / 6.0,
+            a * c * e / 2.0,
+            -a * b * e / 2.0,
+            a * b * c / 6.0,
+        );
+        std::array::from_fn(|n| w0 * y0[n] + w1 * y1[n] + w2 * y2[n] + w3 * y3[n])
     }
 
-    /// One internal instant: the reference, the speaker's states along it, its current.
-    fn step(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
-        let h = self.h_s;
-        let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
-        self.z_ref = rk4_lanes::<f64, false>(p, c, kc, &self.z_ref, u_start, u_mid, u_end, h).0;
-        let a_d = derivative_lanes::<f64, false>(p, c, kc, &self.z_ref, u_end).0[idx::V];
+    /// The desired motion (x, v, a) of the instant being inverted: the reference `delay` host
+    /// samples back. Where Doppler is compensated, the acceleration is the reference's read
+    /// earlier by `x/c` (x: the reference where the cone will be when this instant's sound is
+    /// received), and the displacement and velocity are made consistent with it: the warp's
+    /// change of acceleration `δa` drives `δx'' + 2ζω·δx' + ω²·δx = δa` (ω = 2π ·
+    /// [`DOPPLER_SPRING_HZ`], ζ = 0.7; velocity Verlet; δa without its slow mean), added to
+    /// the unwarped x and v, and
+    /// `a = a_ref + δa − 2ζω·δv − ω²·δx` — so that x'' = a exactly, with no drift. (Reading x
+    /// and v warped as well would be inconsistent with a by the warp's own size: the suspension
+    /// force of that spurious x undoes the correction below resonance.)
+    fn desired(&mut self) -> [f64; 3] {
+        let m = self.substeps as f64;
+        let base = self.delay as f64 * m;
+        let plain = self.trajectory(base);
+        if self.warp_samples_per_m == 0.0 && self.dx == 0.0 && self.dv == 0.0 {
+            return plain;
+        }
+        let x_rx = self.trajectory(base - self.reception * m)[0];
+        let warp = (self.warp_samples_per_m * x_rx).clamp(-(self.warp as f64), self.warp as f64);
+        let da_full = self.trajectory(base + warp * m)[2] - plain[2];
+        // Its mean is no sound (a constant acceleration is a constant pressure) but would push
+        // the cone off centre: it is removed (one-pole mean at half the spring's corner).
+        let w = 2.0 * std::f64::consts::PI * DOPPLER_SPRING_HZ;
+        self.da_mean += (0.5 * w * self.h_s).min(1.0) * (da_full - self.da_mean);
+        let da = da_full - self.da_mean;
+        let (k1, k2, h) = (1.4 * w, w * w, self.h_s);
+        let acc = |dx: f64, dv: f64| da - k1 * dv - k2 * dx;
+        let a0 = acc(self.dx, self.dv);
+        let dx = self.dx + h * self.dv + 0.5 * h * h * a0;
+        let dv_guess = self.dv + h * a0;
+        let dv = self.dv + 0.5 * h * (a0 + acc(dx, dv_guess));
+        (self.dx, self.dv) = (dx, dv);
+        [plain[0] + dx, plain[1] + dv, plain[2] + acc(dx, dv)]
+    }
 
+    /// One internal instant of the inverse: the speaker's states along the desired motion,
+    /// the current it needs, the terms of its electrical equation.
+    fn invert(&mut self) {
+        let h = self.h_s;
+        let [x_d, v_d, a_d] = self.desired();
         // Heun along the desired motion: predict the states, solve the current, correct.
         let active = self.plant.active_states;
         let mut z = self.shadow;
@@ -581,8 +604,8 @@ impl Compensator {
         {
             *zn += h * rn;
         }
-        z[idx::X] = self.z_ref[idx::X];
-        z[idx::V] = self.z_ref[idx::V];
+        z[idx::X] = x_d;
+        z[idx::V] = v_d;
         let guess = 2.0 * self.last[1].current_a - self.last[0].current_a;
         let (current, reached) = self.solve_current(&mut z, a_d, guess);
         self.unreached |= !reached;

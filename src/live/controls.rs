@@ -17,6 +17,10 @@ pub struct LiveControls {
     protect_on: AtomicBool,
     /// The protection's gain on the last sample sent out (written by the callback).
     protect_gain_bits: AtomicU64,
+    /// Whether the compensation (if `play --compensate` made one) is on.
+    compensate_on: AtomicBool,
+    /// Samples on which the compensation gave way so far (written by the callback).
+    pub compensate_limited: AtomicU64,
 }
 
 impl LiveControls {
@@ -29,6 +33,8 @@ impl LiveControls {
             finished: AtomicBool::new(false),
             protect_on: AtomicBool::new(true),
             protect_gain_bits: AtomicU64::new(1f64.to_bits()),
+            compensate_on: AtomicBool::new(true),
+            compensate_limited: AtomicU64::new(0),
         }
     }
 
@@ -62,6 +68,16 @@ impl LiveControls {
     /// Flips the protection.
     pub fn toggle_protect(&self) {
         self.protect_on.fetch_xor(true, Ordering::Relaxed);
+    }
+
+    /// Whether the compensation is on.
+    pub fn compensate_on(&self) -> bool {
+        self.compensate_on.load(Ordering::Relaxed)
+    }
+
+    /// Flips the compensation.
+    pub fn toggle_compensate(&self) {
+        self.compensate_on.fetch_xor(true, Ordering::Relaxed);
     }
 
     /// The protection's last gain (0 … 1).

@@ -3,6 +3,7 @@
 
 use std::sync::Arc;
 
+use crate::engine::compensate::Compensator;
 use crate::engine::protect::Protector;
 use crate::engine::{Frame, Processor};
 use crate::model::{Effect, Strengths};
@@ -22,9 +23,13 @@ pub struct LiveEngine {
     applied_drive: f64,
     applied: Strengths,
     frames: Vec<Frame>,
-    /// The protection stage (`play --protect`), and its drive in and out (V), a chunk each.
+    /// The compensation (`play --compensate`) and the protection stage (`play --protect`),
+    /// in that order between the drive and the speaker, and the drive (V) before, between and
+    /// after them, a chunk each.
+    compensator: Option<Compensator>,
     protector: Option<Protector>,
     volts: Vec<f32>,
+    compensated: Vec<f32>,
     protected: Vec<f32>,
     /// Digital output per pascal.
     pub output_per_pa: f64,
@@ -32,17 +37,18 @@ pub struct LiveEngine {
 
 impl LiveEngine {
     /// `input`: samples in input units (volts for a stimulus at drive 1); `frame_cap`: stop
-    /// after this many frames; `protector`: a protection stage between the drive and the
-    /// speaker (the drive gain is then applied before it, since it predicts in volts).
-    /// Allocates (call before the stream starts).
+    /// after this many frames; `stages`: a compensation and a protection stage between the
+    /// drive and the speaker (the drive gain is then applied before them, since they work in
+    /// volts). Allocates (call before the stream starts).
     pub fn new(
         processor: Processor,
         input: Vec<f32>,
         frame_cap: usize,
         controls: Arc<LiveControls>,
         output_per_pa: f64,
-        protector: Option<Protector>,
+        stages: (Option<Compensator>, Option<Protector>),
     ) -> LiveEngine {
+        let (compensator, protector) = stages;
         let mut e = LiveEngine {
             processor,
             input,
@@ -52,20 +58,23 @@ impl LiveEngine {
             applied: controls.strengths(),
             controls,
             frames: vec![Frame::default(); MAX_CHUNK],
+            compensator,
             protector,
             volts: vec![0.0; MAX_CHUNK],
+            compensated: vec![0.0; MAX_CHUNK],
             protected: vec![0.0; MAX_CHUNK],
             output_per_pa,
         };
-        let gain = if e.protector.is_some() {
-            1.0
-        } else {
-            e.applied_drive
-        };
+        let gain = if e.in_volts() { 1.0 } else { e.applied_drive };
         e.processor.set_drive_gain(gain);
         e.processor.set_strengths(e.applied);
         e.processor.snap_controls();
         e
+    }
+
+    /// Whether a stage needs the drive in volts before the processor.
+    fn in_volts(&self) -> bool {
+        self.protector.is_some() || self.compensator.is_some()
     }
 
     /// The processor's meters.
@@ -76,13 +85,16 @@ impl LiveEngine {
     fn apply_controls(&mut self) {
         let d = self.controls.drive();
         if d != self.applied_drive {
-            if self.protector.is_none() {
+            if !self.in_volts() {
                 self.processor.set_drive_gain(d);
             }
             self.applied_drive = d;
         }
         if let Some(p) = &mut self.protector {
             p.set_enabled(self.controls.protect_on());
+        }
+        if let Some(c) = &mut self.compensator {
+            c.set_enabled(self.controls.compensate_on());
         }
         let s = self.controls.strengths();
         for e in Effect::ALL {
@@ -109,19 +121,29 @@ impl LiveEngine {
                 break;
             }
             let input = &self.input[self.pos..self.pos + n];
-            match &mut self.protector {
-                Some(p) => {
-                    // The drive in volts (a drive change steps at a block edge), protected.
-                    let d = self.applied_drive as f32;
-                    for (v, u) in self.volts[..n].iter_mut().zip(input) {
-                        *v = u * d;
-                    }
-                    p.process(&self.volts[..n], &mut self.protected[..n]);
-                    self.controls.set_protect_gain(p.gain());
-                    self.processor
-                        .process(&self.protected[..n], &mut self.frames[..n]);
+            if self.in_volts() {
+                // The drive in volts (a drive change steps at a block edge), compensated, then
+                // protected.
+                let d = self.applied_drive as f32;
+                for (v, u) in self.volts[..n].iter_mut().zip(input) {
+                    *v = u * d;
                 }
-                None => self.processor.process(input, &mut self.frames[..n]),
+                let mut drive = &self.volts[..n];
+                if let Some(c) = &mut self.compensator {
+                    c.process(drive, &mut self.compensated[..n]);
+                    self.controls
+                        .compensate_limited
+                        .store(c.limited_samples(), std::sync::atomic::Ordering::Relaxed);
+                    drive = &self.compensated[..n];
+                }
+                if let Some(p) = &mut self.protector {
+                    p.process(drive, &mut self.protected[..n]);
+                    self.controls.set_protect_gain(p.gain());
+                    drive = &self.protected[..n];
+                }
+                self.processor.process(drive, &mut self.frames[..n]);
+            } else {
+                self.processor.process(input, &mut self.frames[..n]);
             }
             for k in 0..n {
                 let y = (self.frames[k].pressure * self.output_per_pa).clamp(-1.0, 1.0) as f32;

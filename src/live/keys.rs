@@ -16,7 +16,7 @@ pub fn help() -> String {
         .map(|e| format!("{} {}", e.info().live_key, e.key()))
         .collect();
     format!(
-        "{}  | p protection | [ ] drive -/+1 dB | q quit",
+        "{}  | m compensation | p protection | [ ] drive -/+1 dB | q quit",
         effects.join("  ")
     )
 }
@@ -57,6 +57,10 @@ impl Keys {
             KeyCode::Char('c') if k.modifiers.contains(KeyModifiers::CONTROL) => Action::Quit,
             KeyCode::Char('p') => {
                 controls.toggle_protect();
+                Action::None
+            }
+            KeyCode::Char('m') => {
+                controls.toggle_compensate();
                 Action::None
             }
             KeyCode::Char('[') => {

@@ -64,6 +64,10 @@ pub struct PlayArgs {
     /// (docs/protection.md).
     #[arg(long)]
     pub protect: Option<String>,
+    /// Nonlinear compensation of the drive before the protection (key `m` toggles it): `all`
+    /// (bare flag) or a list such as `bl,kms` (docs/compensation.md).
+    #[arg(long, num_args = 0..=1, default_missing_value = "all")]
+    pub compensate: Option<String>,
 }
 
 fn device_name(d: &cpal::Device) -> String {
@@ -185,8 +189,24 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
         (None, Some(s)) => (s.max(0.0) * rate_hz).round() as usize,
         (None, None) => input.len(),
     };
-    let processor =
-        Processor::new(&speaker, &ProcessorConfig::new(rate_hz)).map_err(|e| e.to_string())?;
+    let engine_config = ProcessorConfig::new(rate_hz);
+    let processor = Processor::new(&speaker, &engine_config).map_err(|e| e.to_string())?;
+    let compensator = match &a.compensate {
+        Some(list) => {
+            use crate::engine::compensate::{CompensateSettings, Compensator};
+            let settings = CompensateSettings {
+                strength: CompensateSettings::parse_effects(list)
+                    .map_err(|e| format!("--compensate: {e}"))?,
+                ..CompensateSettings::default()
+            };
+            Some(
+                Compensator::new(&speaker, strengths, &engine_config, &settings)
+                    .map_err(|e| format!("--compensate: {e}"))?,
+            )
+        }
+        None => None,
+    };
+    let compensating = compensator.is_some();
     let protector = match &a.protect {
         Some(text) => {
             let settings = crate::engine::protect::ProtectSettings::parse(text)
@@ -206,7 +226,7 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
         cap,
         controls.clone(),
         a.output_per_pa,
-        protector,
+        (compensator, protector),
     );
     let meters = live.meters();
     eprintln!(
@@ -270,19 +290,33 @@ pub fn run(a: &PlayArgs) -> Result<(), String> {
             std::thread::sleep(Duration::from_millis(20));
         }
         eprint!(
-            "\r{}{}",
+            "\r{}{}{}",
             status_line(&meters, &controls, speaker.xmax_m, rate_hz),
+            compensate_status(&controls, compensating),
             protect_status(&controls, protecting)
         );
     }
     drop(keys);
     drop(stream);
     eprintln!(
-        "\r{}{}",
+        "\r{}{}{}",
         status_line(&meters, &controls, speaker.xmax_m, rate_hz),
+        compensate_status(&controls, compensating),
         protect_status(&controls, protecting)
     );
     Ok(())
+}
+
+/// The compensation's part of the status line (empty without `--compensate`).
+fn compensate_status(c: &LiveControls, compensating: bool) -> String {
+    match (compensating, c.compensate_on()) {
+        (false, _) => String::new(),
+        (true, false) => "| compensation off ".into(),
+        (true, true) => format!(
+            "| compensation on ({} samples gave way) ",
+            c.compensate_limited.load(Ordering::Relaxed)
+        ),
+    }
 }
 
 /// The protection's part of the status line (empty without `--protect`).
