@@ -36,6 +36,8 @@ fn controls(drive_v: f64) -> Controls {
         drive_v,
         strengths: Strengths::all(),
         coil_shift_m: 0.0,
+        compensate: false,
+        compensation: Strengths::all(),
     }
 }
 
@@ -45,13 +47,23 @@ const RUNS: usize = 7;
 const RUN_SECONDS: f64 = 1.0;
 
 /// Seconds per 64-sample stereo block: best and median of [`RUNS`] runs; and the factor.
-fn block_seconds(preset: PresetChoice, quality: Quality, dist_only: bool) -> ((f64, f64), u32) {
+/// `compensate`: with the compensation on (every effect).
+fn block_seconds(
+    preset: PresetChoice,
+    quality: Quality,
+    dist_only: bool,
+    compensate: bool,
+) -> ((f64, f64), u32) {
     let block = 64;
     let blocks = (RUN_SECONDS * FS) as usize / block;
     let spk = preset.speaker().unwrap();
     let cfg = processor_config(FS, quality);
-    let [mut left, mut right] = [(); 2]
-        .map(|_| ChannelEngine::new(&spk, &cfg, controls(8.0), mode(dist_only), block).unwrap());
+    let c = Controls {
+        compensate,
+        ..controls(8.0)
+    };
+    let [mut left, mut right] =
+        [(); 2].map(|_| ChannelEngine::new(&spk, &spk, &cfg, c, mode(dist_only), block).unwrap());
     let factor = voicecoil::engine::Processor::new(&spk, &cfg)
         .unwrap()
         .oversampling_factor();
@@ -103,7 +115,8 @@ fn aliasing_db(preset: PresetChoice, drive_v: f64, quality: Quality) -> (f64, f6
     let spk = preset.speaker().unwrap();
     let cfg = processor_config(FS, quality);
     let n = 2 * FS as usize;
-    let mut ch = ChannelEngine::new(&spk, &cfg, controls(drive_v), mode(false), 4096).unwrap();
+    let mut ch =
+        ChannelEngine::new(&spk, &spk, &cfg, controls(drive_v), mode(false), 4096).unwrap();
     let mut io: Vec<f32> = (0..n)
         .map(|k| (2.0 * std::f64::consts::PI * 5000.0 * k as f64 / FS).sin() as f32)
         .collect();
@@ -126,19 +139,20 @@ fn main() {
     );
     println!("best (median) of {RUNS} runs of {RUN_SECONDS} s");
     println!(
-        "preset      quality  factor  plain us       plain %        dist-only us   dist-only %"
+        "preset      quality  factor  plain us       plain %        dist-only us   dist-only %    compensated us  compensated %"
     );
     let cell = |(best, median): (f64, f64), scale: f64| {
         format!("{:.2} ({:.2})", best * scale, median * scale)
     };
     for preset in PresetChoice::ALL {
         for quality in QUALITIES {
-            let (plain, factor) = block_seconds(preset, quality, false);
-            let (dist, _) = block_seconds(preset, quality, true);
+            let (plain, factor) = block_seconds(preset, quality, false, false);
+            let (dist, _) = block_seconds(preset, quality, true, false);
+            let (comp, _) = block_seconds(preset, quality, false, true);
             let percent = 100.0 / block_s;
             let name = preset.source().1;
             println!(
-                "{:<12}{:<9}{:>6}  {:<13}  {:<13}  {:<13}  {:<13}",
+                "{:<12}{:<9}{:>6}  {:<13}  {:<13}  {:<13}  {:<13}  {:<14}  {:<13}",
                 name.trim_start_matches("presets/")
                     .trim_end_matches(".toml"),
                 format!("{quality:?}"),
@@ -147,6 +161,8 @@ fn main() {
                 cell(plain, percent),
                 cell(dist, 1e6),
                 cell(dist, percent),
+                cell(comp, 1e6),
+                cell(comp, percent),
             );
         }
     }

@@ -11,9 +11,17 @@
 //! matching holds its gain at 1 for the linear model's first [`LINEAR_SETTLE_MS`], then
 //! follows with its averaging time.
 //! Every mode change (signal, dist_only, level_match) is a crossfade, never a jump.
+//!
+//! Compensation (`comp_on`): the drive goes through a [`Compensator`] (of the compensator's
+//! model, which may differ from the speaker's) before the full model; its latency is always
+//! in the path, so that switching it is a crossfade and never moves the output in time: off,
+//! the drive only goes through a delay line of that latency (the compensator does not run);
+//! switched on, the compensator starts from rest and fades in over 20 ms. The linear model is
+//! fed the delayed, uncompensated drive: `dist_only` then plays what the compensation leaves.
 
 use crate::ramp::Ramp;
 use std::sync::Arc;
+use voicecoil::engine::compensate::{CompensateSettings, Compensator};
 use voicecoil::engine::{
     process_pair, EngineError, Frame, Meters, Output, Processor, ProcessorConfig,
 };
@@ -32,6 +40,10 @@ pub struct Controls {
     pub strengths: Strengths,
     /// Coil shift (m).
     pub coil_shift_m: f64,
+    /// Whether the drive is compensated.
+    pub compensate: bool,
+    /// How much of each effect the compensation removes, 0..1.
+    pub compensation: Strengths,
 }
 
 /// How the output sample is formed from the model's frames.
@@ -93,9 +105,19 @@ pub fn select(signal: OutputSignal, f: &Frame) -> f64 {
     }
 }
 
-/// The model pair for one channel, with its output stage.
+/// The model pair for one channel, with its compensation and its output stage.
 pub struct ChannelEngine {
     main: Processor,
+    /// The compensation, whether it runs (on, or fading out), the delay line that stands in for
+    /// it when it does not (its latency), and the drive in volts, compensated (digital) and
+    /// delayed (digital), a block each.
+    compensator: Compensator,
+    compensating: bool,
+    delay_line: Vec<f32>,
+    delay_pos: usize,
+    comp_volts: Vec<f32>,
+    comp_drive: Vec<f32>,
+    plain_drive: Vec<f32>,
     linear: Processor,
     /// Whether the linear model is being run (else it is idle and out of date).
     linear_running: bool,
@@ -134,10 +156,11 @@ pub fn raised_cosine(t: f64) -> f64 {
 }
 
 impl ChannelEngine {
-    /// Builds both processors with `controls` applied and snapped, output stage at `mode`.
-    /// Allocates.
+    /// Builds both processors of `speaker` and the compensator of `model` with `controls`
+    /// applied and snapped, output stage at `mode`. Allocates.
     pub fn new(
         speaker: &Speaker,
+        model: &Speaker,
         config: &ProcessorConfig,
         controls: Controls,
         mode: OutputMode,
@@ -155,10 +178,25 @@ impl ChannelEngine {
         linear.snap_controls();
         let block = max_block.clamp(1, 8192);
         let fs = config.sample_rate_hz;
+        let settings = CompensateSettings {
+            strength: controls.compensation,
+            ..CompensateSettings::default()
+        };
+        let mut compensator = Compensator::new(model, controls.strengths, config, &settings)?;
+        compensator.set_enabled(controls.compensate);
+        compensator.reset();
+        let comp_latency = compensator.latency_samples();
         let samples = |ms: f64| (ms * 1e-3 * fs).round() as u32;
         let mut ch = ChannelEngine {
             meters: main.meters(),
             main,
+            compensator,
+            compensating: controls.compensate,
+            delay_line: vec![0.0; comp_latency.max(1)],
+            delay_pos: 0,
+            comp_volts: vec![0.0; block],
+            comp_drive: vec![0.0; block],
+            plain_drive: vec![0.0; block],
             linear,
             linear_running: false,
             applied: controls,
@@ -181,9 +219,15 @@ impl ChannelEngine {
         Ok(ch)
     }
 
-    /// Host samples of latency (same for both processors).
+    /// Host samples of latency (the compensation's, on or off, and the processors').
     pub fn latency_samples(&self) -> usize {
-        self.main.latency_samples()
+        self.main.latency_samples() + self.delay_line.len()
+    }
+
+    /// Samples on which the compensation gave way to the amplifier or the motor (since the
+    /// last reset or start).
+    pub fn compensation_limited(&self) -> u64 {
+        self.compensator.limited_samples()
     }
 
     /// The full model's meters.
@@ -209,6 +253,18 @@ impl ChannelEngine {
         for e in Effect::ALL {
             if c.strengths.get(e) != self.applied.strengths.get(e) {
                 self.main.set_strength(e, c.strengths.get(e));
+                self.compensator.set_played_strength(e, c.strengths.get(e));
+            }
+            if c.compensation.get(e) != self.applied.compensation.get(e) {
+                self.compensator.set_strength(e, c.compensation.get(e));
+            }
+        }
+        if c.compensate != self.applied.compensate {
+            if c.compensate && !self.compensating {
+                self.compensator.start_faded_in();
+                self.compensating = true;
+            } else {
+                self.compensator.set_enabled(c.compensate);
             }
         }
         self.applied = *c;
@@ -219,6 +275,11 @@ impl ChannelEngine {
         self.apply(c);
         self.main.reset();
         self.linear.reset();
+        self.compensator.set_enabled(c.compensate);
+        self.compensator.reset();
+        self.compensating = c.compensate;
+        self.delay_line.iter_mut().for_each(|v| *v = 0.0);
+        self.delay_pos = 0;
         self.ms_main = 0.0;
         self.ms_linear = 0.0;
     }
@@ -319,8 +380,10 @@ impl ChannelEngine {
         while start < io.len() {
             let n = cap.min(io.len() - start);
             let chunk = &mut io[start..start + n];
-            self.main.process(chunk, &mut self.main_frames[..n]);
-            self.run_linear(chunk);
+            self.drive(chunk);
+            self.main
+                .process(&self.comp_drive[..n], &mut self.main_frames[..n]);
+            self.run_linear(n);
             self.write_output(chunk, &gain[start..start + n]);
             start += n;
         }
@@ -352,11 +415,13 @@ impl ChannelEngine {
             let n = cap.min(io_a.len() - start);
             let chunk_a = &mut io_a[start..start + n];
             let chunk_b = &mut io_b[start..start + n];
+            a.drive(chunk_a);
+            b.drive(chunk_b);
             process_pair(
                 &mut a.main,
                 &mut b.main,
-                chunk_a,
-                chunk_b,
+                &a.comp_drive[..n],
+                &b.comp_drive[..n],
                 &mut a.main_frames[..n],
                 &mut b.main_frames[..n],
             );
@@ -365,14 +430,14 @@ impl ChannelEngine {
                 process_pair(
                     &mut a.linear,
                     &mut b.linear,
-                    chunk_a,
-                    chunk_b,
+                    &a.plain_drive[..n],
+                    &b.plain_drive[..n],
                     &mut a.linear_frames[..n],
                     &mut b.linear_frames[..n],
                 );
             } else {
-                a.run_linear(chunk_a);
-                b.run_linear(chunk_b);
+                a.run_linear(n);
+                b.run_linear(n);
             }
             a.write_output(chunk_a, &gain[start..start + n]);
             b.write_output(chunk_b, &gain[start..start + n]);
@@ -382,12 +447,52 @@ impl ChannelEngine {
         b.end_block();
     }
 
-    /// Runs the linear model over `chunk` into `linear_frames`, if it runs.
-    fn run_linear(&mut self, chunk: &[f32]) {
+    /// The drive of `chunk` (digital) through the compensation's latency: into `plain_drive`
+    /// delayed, into `comp_drive` compensated (the delayed drive when the compensation does
+    /// not run). The compensator works in volts: the drive times the drive setting (a drive
+    /// change is ramped by the processor, so for its 20 ms the two differ a little).
+    fn drive(&mut self, chunk: &[f32]) {
+        let n = chunk.len();
+        let len = self.delay_line.len();
+        for (k, x) in chunk.iter().enumerate() {
+            self.plain_drive[k] = std::mem::replace(&mut self.delay_line[self.delay_pos], *x);
+            self.delay_pos = if self.delay_pos + 1 == len {
+                0
+            } else {
+                self.delay_pos + 1
+            };
+        }
+        let volts_per_unit = self.applied.drive_v;
+        let scale = if volts_per_unit.abs() > 1e-9 {
+            volts_per_unit
+        } else {
+            1.0
+        };
+        for (v, x) in self.comp_volts[..n].iter_mut().zip(chunk) {
+            *v = (f64::from(*x) * scale) as f32;
+        }
+        if !self.compensating {
+            self.compensator.feed_bypassed(&self.comp_volts[..n]);
+            self.comp_drive[..n].copy_from_slice(&self.plain_drive[..n]);
+            return;
+        }
+        self.compensator
+            .process(&self.comp_volts[..n], &mut self.comp_drive[..n]);
+        for v in &mut self.comp_drive[..n] {
+            *v = (f64::from(*v) / scale) as f32;
+        }
+        if self.compensator.is_bypassed() {
+            self.compensating = false;
+        }
+    }
+
+    /// Runs the linear model over the first `n` delayed drive samples into `linear_frames`,
+    /// if it runs.
+    fn run_linear(&mut self, n: usize) {
         if !self.linear_running {
             return;
         }
-        let n = chunk.len();
+        let chunk = &self.plain_drive[..n];
         if self.linear_in_w.is_moving() {
             let lin_in = &mut self.linear_in[..n];
             for (y, x) in lin_in.iter_mut().zip(chunk.iter()) {

@@ -46,10 +46,16 @@ pub fn controls_from(params: &VoicecoilParams) -> Controls {
     for e in Effect::ALL {
         strengths.set(e, f64::from(params.strength(e).value()));
     }
+    let mut compensation = Strengths::none();
+    for e in Effect::ALL {
+        compensation.set(e, f64::from(params.compensation(e).value()));
+    }
     Controls {
         drive_v: f64::from(params.drive_v.value()),
         strengths,
         coil_shift_m: f64::from(params.shift_mm.value()) * 1e-3,
+        compensate: params.comp_on.value(),
+        compensation,
     }
 }
 
@@ -101,6 +107,7 @@ impl Voicecoil {
             sample_rate_hz,
             channels,
             max_block,
+            mismatch_pct: self.params.comp_mismatch_pct.value(),
         })
     }
 }

@@ -13,6 +13,9 @@
 //! | `level_match` | scale the output to the linear model's RMS (toggling an effect changes timbre, not loudness) | bool |
 //! | `quality` | oversampling ([`Quality`]: `auto`, `x4`, `x8`, `x16`, `eco`); switched while playing (new engine built off the audio thread, 20 ms crossfade) | enum |
 //! | `enclosure` | acoustic load ([`EnclosureChoice`]: `preset`, `infinite_baffle`, `sealed`, `vented`); switched while playing like `quality` | enum |
+//! | `comp_on` | nonlinear compensation of the drive (docs/compensation.md): the drive that makes the speaker move as its model with the compensated effects off would; a 20 ms crossfade | bool |
+//! | `c_bl` `c_kms` `c_le` `c_l2` `c_r2` `c_bf` `c_reluctance` `c_box` `c_doppler` `c_thermal` `c_creep` `c_le_i` | how much of each effect the compensation removes (smoothed 20 ms) | 0 … 1 |
+//! | `comp_mismatch` | the compensator's model off by this much in every parameter and curve (`voicecoil::synthetic::mismatched`, seed 7), to hear what a wrong model leaves; rebuilds the engine like `quality` | 0 … 10 % |
 //!
 //! `preset`, `quality` and `enclosure` rebuild the engine: the new `Processor`s are built on
 //! the plugin's builder thread (on the audio thread when the host renders offline), handed to
@@ -191,6 +194,34 @@ pub struct VoicecoilParams {
     pub quality: EnumParam<Quality>,
     #[id = "enclosure"]
     pub enclosure: EnumParam<EnclosureChoice>,
+    #[id = "comp_on"]
+    pub comp_on: BoolParam,
+    #[id = "c_bl"]
+    pub c_bl: FloatParam,
+    #[id = "c_kms"]
+    pub c_kms: FloatParam,
+    #[id = "c_le"]
+    pub c_le: FloatParam,
+    #[id = "c_l2"]
+    pub c_l2: FloatParam,
+    #[id = "c_r2"]
+    pub c_r2: FloatParam,
+    #[id = "c_bf"]
+    pub c_bf: FloatParam,
+    #[id = "c_reluctance"]
+    pub c_reluctance: FloatParam,
+    #[id = "c_box"]
+    pub c_box: FloatParam,
+    #[id = "c_doppler"]
+    pub c_doppler: FloatParam,
+    #[id = "c_thermal"]
+    pub c_thermal: FloatParam,
+    #[id = "c_creep"]
+    pub c_creep: FloatParam,
+    #[id = "c_le_i"]
+    pub c_le_i: FloatParam,
+    #[id = "comp_mismatch"]
+    pub comp_mismatch_pct: FloatParam,
 }
 
 /// Continuous parameters have no step size: a host's value is applied as sent (to f32) and
@@ -201,12 +232,16 @@ fn shown_with(param: FloatParam, decimals: usize) -> FloatParam {
 }
 
 fn strength(effect: Effect) -> FloatParam {
+    unit_param(effect.label().to_string())
+}
+
+fn compensation(effect: Effect) -> FloatParam {
+    unit_param(format!("Compensate {}", effect.label()))
+}
+
+fn unit_param(name: String) -> FloatParam {
     shown_with(
-        FloatParam::new(
-            effect.label(),
-            1.0,
-            FloatRange::Linear { min: 0.0, max: 1.0 },
-        ),
+        FloatParam::new(name, 1.0, FloatRange::Linear { min: 0.0, max: 1.0 }),
         2,
     )
 }
@@ -270,6 +305,32 @@ impl Default for VoicecoilParams {
             level_match: BoolParam::new("Level match", false),
             quality: EnumParam::new("Oversampling", Quality::Auto).non_automatable(),
             enclosure: EnumParam::new("Enclosure", EnclosureChoice::Preset).non_automatable(),
+            comp_on: BoolParam::new("Compensation", false),
+            c_bl: compensation(Effect::Bl),
+            c_kms: compensation(Effect::Kms),
+            c_le: compensation(Effect::Le),
+            c_l2: compensation(Effect::L2),
+            c_r2: compensation(Effect::R2),
+            c_bf: compensation(Effect::FluxModulation),
+            c_reluctance: compensation(Effect::Reluctance),
+            c_box: compensation(Effect::BoxCompression),
+            c_doppler: compensation(Effect::Doppler),
+            c_thermal: compensation(Effect::Heating),
+            c_creep: compensation(Effect::Creep),
+            c_le_i: compensation(Effect::LeCurrent),
+            comp_mismatch_pct: shown_with(
+                FloatParam::new(
+                    "Compensator model error",
+                    0.0,
+                    FloatRange::Linear {
+                        min: 0.0,
+                        max: 10.0,
+                    },
+                ),
+                1,
+            )
+            .with_unit(" %")
+            .non_automatable(),
         }
     }
 }
@@ -291,6 +352,29 @@ impl VoicecoilParams {
             Effect::Creep => &self.s_creep,
             Effect::LeCurrent => &self.s_le_i,
         }
+    }
+
+    /// How much of `effect` the compensation removes.
+    pub fn compensation(&self, effect: Effect) -> &FloatParam {
+        match effect {
+            Effect::Bl => &self.c_bl,
+            Effect::Kms => &self.c_kms,
+            Effect::Le => &self.c_le,
+            Effect::L2 => &self.c_l2,
+            Effect::R2 => &self.c_r2,
+            Effect::FluxModulation => &self.c_bf,
+            Effect::Reluctance => &self.c_reluctance,
+            Effect::BoxCompression => &self.c_box,
+            Effect::Doppler => &self.c_doppler,
+            Effect::Heating => &self.c_thermal,
+            Effect::Creep => &self.c_creep,
+            Effect::LeCurrent => &self.c_le_i,
+        }
+    }
+
+    /// The frozen string id of `effect`'s compensation parameter: `c_` + the effect key.
+    pub fn compensation_id(effect: Effect) -> String {
+        format!("c_{}", effect.key())
     }
 
     /// The frozen string id of `effect`'s strength parameter: `s_` + the effect key.

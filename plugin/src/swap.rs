@@ -47,6 +47,8 @@ pub struct EngineKey {
     pub sample_rate_hz: f32,
     pub channels: usize,
     pub max_block: usize,
+    /// The compensator's model error (%, `comp_mismatch`).
+    pub mismatch_pct: f32,
 }
 
 /// One processor pair per channel, for one key.
@@ -89,10 +91,15 @@ pub fn build_engine_set(
     let mut speaker = key.preset.speaker()?;
     speaker.enclosure = key.enclosure.enclosure(&speaker);
     let cfg = processor_config(f64::from(key.sample_rate_hz), key.quality);
+    let model = voicecoil::synthetic::mismatched(
+        &speaker,
+        (f64::from(key.mismatch_pct) * 1e-2).clamp(0.0, 0.1),
+        7,
+    );
     let mut channels = Vec::with_capacity(key.channels);
     for _ in 0..key.channels {
         channels.push(
-            ChannelEngine::new(&speaker, &cfg, controls, mode, key.max_block).map_err(
+            ChannelEngine::new(&speaker, &model, &cfg, controls, mode, key.max_block).map_err(
                 |source| BuildError::Engine {
                     preset: key.preset.source().1,
                     source,

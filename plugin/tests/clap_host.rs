@@ -97,7 +97,9 @@ fn output_is_render_offline_delayed_by_reported_latency() {
     let engine_latency = voicecoil::engine::Processor::new(&speaker, &cfg)
         .unwrap()
         .latency_samples();
-    assert_eq!(latency, engine_latency, "reported latency");
+    // The compensation's latency is always in the path (a delay line while it is off).
+    let comp_latency = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
+    assert_eq!(latency, engine_latency + comp_latency, "reported latency");
     for ch in 0..2 {
         let volts: Vec<f32> = input[ch].iter().map(|x| x * 8.0).collect();
         let frames = render_offline(&speaker, &cfg, Strengths::all(), &volts).unwrap();
@@ -107,6 +109,64 @@ fn output_is_render_offline_delayed_by_reported_latency() {
             .collect();
         let d = max_rel_diff(&out[ch][latency..], &expect);
         assert!(d < 1e-5, "channel {ch}: {d:e}");
+    }
+}
+
+/// `comp_on` switched on at the first sample: the plugin's output is the engine fed with the
+/// compensator's drive (the library's `Compensator` run directly, taken up at that sample as
+/// the plugin does), delayed by the engine's latency; the compensation acted.
+#[test]
+fn compensation_on_is_the_engine_fed_with_the_compensators_drive() {
+    require_bundle!();
+    use voicecoil::engine::compensate::{CompensateSettings, Compensator};
+    let sample_rate_hz = 48_000.0;
+    let n = 12_000;
+    let input = stereo_input(sample_rate_hz, n);
+    let changes = [Change::new(0, "comp_on", 1.0)];
+    let mut active = Host::load().activate(sample_rate_hz, 512, 2);
+    let out = active.process_signal(&input, 333, &host_changes(&changes));
+    active.deactivate();
+    let speaker = PresetChoice::DriverB.speaker().unwrap();
+    let cfg = processor_config(sample_rate_hz, Quality::Auto);
+    let engine_latency = voicecoil::engine::Processor::new(&speaker, &cfg)
+        .unwrap()
+        .latency_samples();
+    for ch in 0..2 {
+        let volts: Vec<f32> = input[ch].iter().map(|x| x * 8.0).collect();
+        let mut comp = Compensator::new(
+            &speaker,
+            Strengths::all(),
+            &cfg,
+            &CompensateSettings {
+                strength: Strengths::all(),
+                ..CompensateSettings::default()
+            },
+        )
+        .unwrap();
+        comp.set_enabled(false);
+        comp.reset();
+        comp.start_faded_in();
+        let mut drive = vec![0.0f32; n];
+        comp.process(&volts, &mut drive);
+        let frames = render_offline(&speaker, &cfg, Strengths::all(), &drive).unwrap();
+        let expect: Vec<f32> = frames[..n - engine_latency]
+            .iter()
+            .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)
+            .collect();
+        let d = max_rel_diff(&out[ch][engine_latency..], &expect);
+        assert!(d < 1e-5, "channel {ch}: {d:e}");
+        let plain = render_offline(&speaker, &cfg, Strengths::all(), &volts).unwrap();
+        let lat = engine_latency + comp.latency_samples();
+        let moved = plain[..n - lat]
+            .iter()
+            .zip(&out[ch][lat..])
+            .fold(0.0f64, |m, (p, o)| {
+                m.max((p.pressure - f64::from(*o)).abs())
+            });
+        assert!(
+            moved > 1e-3,
+            "channel {ch}: the compensation changed nothing ({moved:e})"
+        );
     }
 }
 

@@ -56,7 +56,8 @@ fn toggling_each_effect_is_click_free_and_converges_to_the_effect_off() {
     let cfg = processor_config(FS, Quality::Auto);
     let volts: Vec<f32> = input.iter().map(|x| x * 8.0).collect();
     let on = reference_pressure(PresetChoice::DriverB, FS, &input, &[]);
-    let latency = Processor::new(&speaker, &cfg).unwrap().latency_samples();
+    let latency = Processor::new(&speaker, &cfg).unwrap().latency_samples()
+        + voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
     let mut report = Vec::new();
     for effect in Effect::ALL {
         let id = format!("s_{}", effect.key());

@@ -29,6 +29,8 @@ fn the_per_block_path_never_allocates() {
         drive_v: 8.0,
         strengths: Strengths::all(),
         coil_shift_m: 0.0,
+        compensate: false,
+        compensation: Strengths::all(),
     };
     let modes = [
         OutputMode {
@@ -52,7 +54,7 @@ fn the_per_block_path_never_allocates() {
         .map(|p| {
             let spk = p.speaker().unwrap();
             (0..2)
-                .map(|_| ChannelEngine::new(&spk, &cfg, base, modes[0], 512).unwrap())
+                .map(|_| ChannelEngine::new(&spk, &spk, &cfg, base, modes[0], 512).unwrap())
                 .collect()
         })
         .collect();
@@ -68,6 +70,10 @@ fn the_per_block_path_never_allocates() {
         c.coil_shift_m = if step % 3 == 0 { -0.01 } else { 0.004 };
         let e = Effect::ALL[step % Effect::ALL.len()];
         c.strengths = Strengths::all().with(e, if step % 2 == 0 { 0.0 } else { 0.5 });
+        // The compensation on for two steps in four (starts, fades out, stops), one effect's
+        // compensation strength moving.
+        c.compensate = step % 4 < 2;
+        c.compensation = Strengths::all().with(e, if step % 3 == 0 { 0.0 } else { 0.7 });
         if step % 20 == 0 {
             for ch in &mut bank[preset] {
                 ch.reset(&c);
@@ -101,6 +107,8 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         drive_v: 8.0,
         strengths: Strengths::all(),
         coil_shift_m: 0.0,
+        compensate: false,
+        compensation: Strengths::all(),
     };
     let mode = |k: usize| OutputMode {
         signal: if k % 4 == 3 {
@@ -118,6 +126,7 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         sample_rate_hz: 48_000.0,
         channels: 2,
         max_block: 256,
+        mismatch_pct: 0.0,
     };
     slot.install(
         build_engine_set(key0, 1, c, mode(0)).unwrap(),
@@ -140,6 +149,10 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         EngineKey {
             enclosure: EnclosureChoice::Sealed,
             preset: PresetChoice::Tweeter,
+            ..key0
+        },
+        EngineKey {
+            mismatch_pct: 5.0,
             ..key0
         },
     ];

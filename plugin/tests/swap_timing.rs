@@ -28,6 +28,7 @@ fn key(preset: PresetChoice) -> EngineKey {
         sample_rate_hz: FS as f32,
         channels: 2,
         max_block: 512,
+        mismatch_pct: 0.0,
     }
 }
 
@@ -36,6 +37,8 @@ fn controls() -> Controls {
         drive_v: 8.0,
         strengths: Strengths::all(),
         coil_shift_m: 0.0,
+        compensate: false,
+        compensation: Strengths::all(),
     }
 }
 

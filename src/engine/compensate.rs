@@ -195,7 +195,7 @@ struct Instant {
 pub struct Compensator {
     plant: Plant,
     /// The speaker's strengths (as played) and the compensation strengths (smoothed).
-    speaker: Strengths,
+    speaker: [Smoother; EFFECT_COUNT],
     comp: [Smoother; EFFECT_COUNT],
     full: Controls,
     reference: Controls,
@@ -275,15 +275,7 @@ impl Compensator {
         let range = (model.bl.range_m().0, model.bl.range_m().1);
         let rho = stability::max_eigenvalue_per_s(&plant, &all_on, range);
         let substeps = stability::required_factor(rho, fs, 1) as usize;
-        // The engine reads the cone's position for the Doppler delay when the sound is
-        // received, `reception` host samples after it was emitted (doppler.rs).
-        let reception = if speaker_config.propagation_delay {
-            model.mic_distance_m.max(DOPPLER_GUARD_M) / SPEED_OF_SOUND_M_S * fs
-        } else {
-            (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil()
-        };
-        let warp = (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil() as usize;
-        let delay = reception.ceil() as usize + warp + 2;
+        let (reception, warp, delay) = Self::delays(model, speaker_config);
         let ramp = (STRENGTH_RAMP_MS * 1e-3 * fs).round() as u32;
         let mut comp = [Smoother::new(0.0, ramp); EFFECT_COUNT];
         for e in Effect::ALL {
@@ -295,7 +287,7 @@ impl Compensator {
             full: all_on,
             reference: all_on,
             plant,
-            speaker: strengths,
+            speaker: std::array::from_fn(|k| Smoother::new(strengths.get(Effect::ALL[k]), ramp)),
             comp,
             warp_samples_per_m: 0.0,
             substeps,
@@ -330,6 +322,26 @@ impl Compensator {
         Ok(c)
     }
 
+    /// (reception, largest warp, delay) in host samples: the engine reads the cone's position
+    /// for the Doppler delay when the sound is received, `reception` after it was emitted
+    /// (doppler.rs); the inverse runs `delay` behind the reference.
+    fn delays(model: &Speaker, config: &ProcessorConfig) -> (f64, usize, usize) {
+        let fs = config.sample_rate_hz;
+        let reception = if config.propagation_delay {
+            model.mic_distance_m.max(DOPPLER_GUARD_M) / SPEED_OF_SOUND_M_S * fs
+        } else {
+            (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil()
+        };
+        let warp = (DOPPLER_GUARD_M / SPEED_OF_SOUND_M_S * fs).ceil() as usize;
+        (reception, warp, reception.ceil() as usize + warp + 2)
+    }
+
+    /// [`Compensator::latency_samples`] of a compensator of `model` for an engine configured
+    /// as `config`, without building one.
+    pub fn latency_for(model: &Speaker, config: &ProcessorConfig) -> usize {
+        Self::delays(model, config).2 + 1
+    }
+
     /// Host samples by which the compensated drive lags the input: the Doppler warp's base
     /// delay and one sample for the current's central difference.
     pub fn latency_samples(&self) -> usize {
@@ -361,6 +373,43 @@ impl Compensator {
         }
     }
 
+    /// The strength with which the speaker plays `effect` (what the engine was told), clamped
+    /// to `[0, 1]`; ramped over [`STRENGTH_RAMP_MS`] like the engine's own controls (a plugin's
+    /// smoothing); NaN ignored. Never allocates.
+    pub fn set_played_strength(&mut self, effect: Effect, strength: f64) {
+        if !strength.is_nan() {
+            self.speaker[effect.index()].set_target(strength.clamp(0.0, 1.0));
+        }
+    }
+
+    /// Whether the compensation is off and its crossfade over: the output is then the input
+    /// delayed by the latency, and a host may stop running the compensator (and call
+    /// [`Compensator::start_faded_in`] to take it up again).
+    pub fn is_bypassed(&self) -> bool {
+        self.mix.value() == 0.0 && self.mix.target() == 0.0
+    }
+
+    /// Back to rest with the compensation switched on and fading in from nothing over
+    /// [`STRENGTH_RAMP_MS`] (taking it up while audio plays: the reference starts from rest,
+    /// so its first milliseconds are not the steady compensation). Never allocates.
+    pub fn start_faded_in(&mut self) {
+        self.rest_model();
+        self.mix.set_target(0.0);
+        self.mix.snap();
+        self.mix.set_target(1.0);
+    }
+
+    /// While bypassed and not run ([`Compensator::is_bypassed`]): keeps the input's history
+    /// (V), so that [`Compensator::start_faded_in`] passes the delayed drive on seamlessly.
+    /// Never allocates.
+    pub fn feed_bypassed(&mut self, input: &[f32]) {
+        let len = self.ring.len();
+        for u in input {
+            self.ring[self.pos] = if u.is_finite() { f64::from(*u) } else { 0.0 };
+            self.pos = (self.pos + 1) % len;
+        }
+    }
+
     /// Switches the compensation on or off while audio runs (off: the drive is only delayed by
     /// the latency), crossfading over [`STRENGTH_RAMP_MS`]. The model keeps running either
     /// way. Never allocates.
@@ -370,10 +419,19 @@ impl Compensator {
 
     /// Returns to rest. Never allocates.
     pub fn reset(&mut self) {
-        for s in &mut self.comp {
+        self.mix.snap();
+        self.rest_model();
+        self.ring.iter_mut().for_each(|v| *v = 0.0);
+        self.pos = 0;
+        self.limited_samples = 0;
+    }
+
+    /// The model at rest, its controls at their targets; the input's history, the meter and
+    /// the crossfade kept.
+    fn rest_model(&mut self) {
+        for s in self.comp.iter_mut().chain(self.speaker.iter_mut()) {
             s.snap();
         }
-        self.mix.snap();
         self.recook();
         self.z_ref = [0.0; N_STATE];
         self.u_ref = 0.0;
@@ -383,15 +441,12 @@ impl Compensator {
         self.last = [rest; 2];
         self.pending = rest;
         self.pending_before_a = 0.0;
-        self.ring.iter_mut().for_each(|v| *v = 0.0);
-        self.pos = 0;
         self.traj.iter_mut().for_each(|t| *t = [0.0; 3]);
         self.traj_pos = 0;
         self.dx = 0.0;
         self.dv = 0.0;
         self.da_mean = 0.0;
         self.blend = 1.0;
-        self.limited_samples = 0;
     }
 
     /// Compensates a block of drive (V): `out[k]` is the compensated drive
@@ -407,7 +462,7 @@ impl Compensator {
         let mut full = [0.0; EFFECT_COUNT];
         let mut reference = [0.0; EFFECT_COUNT];
         for e in Effect::ALL {
-            let s = self.speaker.get(e).clamp(0.0, 1.0);
+            let s = self.speaker[e.index()].value().clamp(0.0, 1.0);
             full[e.index()] = s;
             reference[e.index()] = s * (1.0 - self.comp[e.index()].value());
         }
@@ -439,8 +494,13 @@ impl Compensator {
     }
 
     fn tick(&mut self, u_in: f32) -> f64 {
-        if self.comp.iter().any(Smoother::is_smoothing) {
-            for s in &mut self.comp {
+        if self
+            .comp
+            .iter()
+            .chain(&self.speaker)
+            .any(Smoother::is_smoothing)
+        {
+            for s in self.comp.iter_mut().chain(self.speaker.iter_mut()) {
                 s.next_value();
             }
             self.recook();
@@ -511,15 +571,8 @@ impl Compensator {
 
     /// After a non-finite result: back to rest, keeping the input ring and the meters.
     fn restart(&mut self) {
-        let (ring, pos, limited) = (
-            std::mem::take(&mut self.ring),
-            self.pos,
-            self.limited_samples,
-        );
-        self.reset();
-        self.ring = ring;
-        self.pos = pos;
-        self.limited_samples = limited + 1;
+        self.rest_model();
+        self.limited_samples += 1;
     }
 
     /// One internal step of the reference on the undelayed drive; its (x, v, a) go into the
@@ -538,6 +591,12 @@ impl Compensator {
     #[inline(always)]
     fn trajectory(&self, back: f64) -> [f64; 3] {
         let len = self.traj.len();
+        // (Within the ring whatever the warp asked for, NaN included.)
+        let back = if back.is_finite() {
+            back.clamp(1.0, (len - 3) as f64)
+        } else {
+            1.0
+        };
         let (whole, t) = (back.floor(), back - back.floor());
         let at = |k: usize| self.traj[(self.traj_pos + 2 * len - k) % len];
         let w = whole as usize;

@@ -14,7 +14,7 @@ pub mod signals;
 pub use bundle::bundle_path;
 
 /// The frozen parameter ids (see plugin/src/params.rs).
-pub const FROZEN_IDS: [&str; 21] = [
+pub const FROZEN_IDS: [&str; 35] = [
     "preset",
     "drive_v",
     "s_bl",
@@ -36,6 +36,20 @@ pub const FROZEN_IDS: [&str; 21] = [
     "level_match",
     "quality",
     "enclosure",
+    "comp_on",
+    "c_bl",
+    "c_kms",
+    "c_le",
+    "c_l2",
+    "c_r2",
+    "c_bf",
+    "c_reluctance",
+    "c_box",
+    "c_doppler",
+    "c_thermal",
+    "c_creep",
+    "c_le_i",
+    "comp_mismatch",
 ];
 
 use clack_extensions::latency::PluginLatency;

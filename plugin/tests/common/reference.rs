@@ -76,6 +76,14 @@ pub fn reference_pressure(
     }
     p.set_coil_shift_m(f64::from(params.shift_mm.value()) * 1e-3);
     p.snap_controls();
+    // The plugin's drive goes through the compensation's latency (a delay line while the
+    // compensation is off) before the processor; the controls change at the same samples.
+    let cfg = processor_config(sample_rate_hz, Quality::Auto);
+    let delay = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
+    let delayed: Vec<f32> = (0..input.len())
+        .map(|n| if n >= delay { input[n - delay] } else { 0.0 })
+        .collect();
+    let input = &delayed[..];
     let mut sorted: Vec<&Change> = changes.iter().collect();
     sorted.sort_by_key(|c| c.time);
     let mut frames = vec![Default::default(); input.len()];
