@@ -123,7 +123,7 @@ impl nice_plug_egui::NiceEguiApp for VoicecoilEditor {
             ui.end_row();
         });
         ui.horizontal(|ui| {
-            for param in [&p.dist_only, &p.level_match] {
+            for param in [&p.dist_only, &p.level_match, &p.comp_on] {
                 let mut on = param.value();
                 if ui.checkbox(&mut on, param.name()).changed() {
                     setter.begin_set_parameter(param);
@@ -195,6 +195,18 @@ impl nice_plug_egui::NiceEguiApp for VoicecoilEditor {
             ui.label(RichText::new(t).color(c));
             if let Some(x) = xmax {
                 ui.label(RichText::new(format!("Xmax {x:.1} mm")).color(Color32::YELLOW));
+            }
+            if p.comp_on.value() {
+                let n = m.compensation_limited.load(r);
+                let (c, t) = if n > 0 {
+                    (
+                        Color32::from_rgb(230, 150, 40),
+                        format!("compensation gave way on {n} samples"),
+                    )
+                } else {
+                    (Color32::GRAY, "compensation holds".to_string())
+                };
+                ui.label(RichText::new(t).color(c));
             }
         });
         ui.ctx().request_repaint();

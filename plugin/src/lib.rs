@@ -255,6 +255,8 @@ impl Plugin for Voicecoil {
                 set.xmax_mm,
                 self.slot.late_swaps(),
             );
+            let limited = set.channels.iter().map(|c| c.compensation_limited()).max();
+            self.meters.publish_compensation(limited.unwrap_or(0));
         }
         ProcessStatus::Normal
     }

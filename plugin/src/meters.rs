@@ -27,6 +27,9 @@ pub struct UiMeters {
     /// (landed later than `swap::SWAP_DELAY_MS` after their change; 0 = every swap landed at
     /// its deterministic sample). Since activation.
     pub late_swaps: AtomicU32,
+    /// Samples on which the compensation gave way to the amplifier or the motor (the most of
+    /// the channels, since the engine set was built or reset).
+    pub compensation_limited: AtomicU32,
 }
 
 /// The meters of every instance alive in this process (weak: an instance owns its meters).
@@ -80,5 +83,13 @@ impl UiMeters {
         self.divergence_count.store(div, r);
         self.xmax_mm.store(xmax_mm, r);
         self.late_swaps.store(late_swaps, r);
+    }
+
+    /// Publishes the compensation's count of samples that gave way. Never allocates.
+    pub fn publish_compensation(&self, limited_samples: u64) {
+        self.compensation_limited.store(
+            limited_samples.min(u64::from(u32::MAX)) as u32,
+            Ordering::Relaxed,
+        );
     }
 }
