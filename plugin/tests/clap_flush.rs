@@ -100,7 +100,10 @@ fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() 
         }
         p.snap_controls();
         let mut frames = vec![Default::default(); x.len()];
-        p.process(x, &mut frames);
+        p.process(
+            &common::reference::through_compensation_latency(x, FS),
+            &mut frames,
+        );
         frames
             .iter()
             .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)

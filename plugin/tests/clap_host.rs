@@ -297,7 +297,10 @@ fn distortion_output_is_full_minus_linear_model() {
     lin.set_strengths(Strengths::none());
     lin.snap_controls();
     let mut frames = vec![Default::default(); n];
-    lin.process(&input[0], &mut frames);
+    lin.process(
+        &through_compensation_latency(&input[0], sample_rate_hz),
+        &mut frames,
+    );
     let expect: Vec<f32> = full
         .iter()
         .zip(&frames)

@@ -36,7 +36,7 @@ fn engine_pressure(preset: PresetChoice, strengths: Strengths, input: &[f32]) ->
     p.set_strengths(strengths);
     p.snap_controls();
     let mut frames = vec![Default::default(); input.len()];
-    p.process(input, &mut frames);
+    p.process(&through_compensation_latency(input, FS), &mut frames);
     frames
         .iter()
         .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)

@@ -14,17 +14,19 @@
 //! 3. The current is solved from the mechanical equation: the speaker's dv/dt at
 //!    (x_d, v_d, i, the states of 2.) equals a_d. The equation is [`dynamics::derivative`]'s
 //!    own, so every force term (Bl(x), bf(x)·i, the reluctance force, Kms(x), creep, the box)
-//!    is inverted where it is written (a chord iteration on the current).
+//!    is inverted where it is written (dv/dt is quadratic in the current but for Le(i): its
+//!    root on the branch through 0, one Newton step with Le(i); where there is no root, the
+//!    motor cannot give the force and the drive falls back).
 //! 4. The voltage is solved from the electrical equation: di/dt of the current of 3. (a
 //!    central difference, one instant of latency) equals the speaker's di/dt, which is affine
 //!    in the voltage (Re(T), Le(x)·g(i), the motional Le'(x)·v·i, R2(x)·(i − i2), Bl(x)·v).
 //!
 //! Doppler is compensated by time-warping the desired motion: the reference runs `delay` host
-//! samples ahead of the inverse, and the inverse reads its trajectory (x, v, a) earlier by
-//! `x/c`, with x where the cone will be when the sound is received (the engine reads the
-//! cone's position then: model.md, p(t) = ρ/(2πr)·q̇(t − D0 + x(t)/c)). The cone then emits
-//! at τ what the reference emits at τ − x/c, and the listener hears the reference delayed by
-//! a constant.
+//! samples ahead of the inverse, and the inverse reads its acceleration earlier by `x/c`,
+//! with x where the cone will be when the sound is received (the engine reads the cone's
+//! position then: model.md, p(t) = ρ/(2πr)·q̇(t − D0 + x(t)/c)), displacement and velocity
+//! kept consistent with it ([`DOPPLER_SPRING_HZ`]). The cone then emits at τ what the
+//! reference emits at τ − x/c, and the listener hears the reference delayed by a constant.
 //!
 //! The compensator is open loop: it never measures the speaker, so a model mismatch can only
 //! leave distortion, never make the loop unstable. Where the inverse needs more than the

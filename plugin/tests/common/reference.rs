@@ -58,6 +58,17 @@ pub fn plain(params: &VoicecoilParams, id: &str, v: f64) -> f64 {
 
 /// The plugin's pressure output for one channel, raw (with the plugin's latency), for the
 /// default parameters plus `changes` (engine controls only: drive, strengths, shift).
+/// `input` delayed as the plugin delays its drive before the processor: by the compensation's
+/// latency, which is in the path whether the compensation is on or off.
+pub fn through_compensation_latency(input: &[f32], sample_rate_hz: f64) -> Vec<f32> {
+    let speaker = PresetChoice::DriverB.speaker().unwrap();
+    let cfg = processor_config(sample_rate_hz, Quality::Auto);
+    let delay = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
+    (0..input.len())
+        .map(|n| if n >= delay { input[n - delay] } else { 0.0 })
+        .collect()
+}
+
 pub fn reference_pressure(
     preset: PresetChoice,
     sample_rate_hz: f64,
@@ -78,11 +89,7 @@ pub fn reference_pressure(
     p.snap_controls();
     // The plugin's drive goes through the compensation's latency (a delay line while the
     // compensation is off) before the processor; the controls change at the same samples.
-    let cfg = processor_config(sample_rate_hz, Quality::Auto);
-    let delay = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
-    let delayed: Vec<f32> = (0..input.len())
-        .map(|n| if n >= delay { input[n - delay] } else { 0.0 })
-        .collect();
+    let delayed = through_compensation_latency(input, sample_rate_hz);
     let input = &delayed[..];
     let mut sorted: Vec<&Change> = changes.iter().collect();
     sorted.sort_by_key(|c| c.time);
