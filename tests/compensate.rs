@@ -188,6 +188,56 @@ fn the_amplifiers_voltage_limit_holds_and_is_counted() {
     assert!(c.limited_samples() > 0 && c.blend() <= 1.0);
 }
 
+/// When the speaker stops playing every effect (`set_played_strength`, as a plugin's
+/// strengths move), nothing is left to compensate: the reference is the speaker's own model
+/// and the inverse gives back the drive, as in the first test. A compensator that ignored the
+/// played strengths would keep pre-distorting.
+#[test]
+fn the_played_strengths_follow_the_speaker() {
+    let spk = common::preset("driver-a");
+    let drive = drive_of("sine 70Hz 15V", 1.0);
+    let cfg = ProcessorConfig::new(FS);
+    let mut c =
+        Compensator::new(&spk, Strengths::all(), &cfg, &settings(Strengths::all())).unwrap();
+    for e in Effect::ALL {
+        c.set_played_strength(e, 0.0);
+    }
+    let mut out = vec![0.0f32; drive.len()];
+    c.process(&drive, &mut out);
+    let lat = c.latency_samples();
+    let start = (0.1 * FS) as usize;
+    let worst = (start..drive.len())
+        .map(|k| (out[k] - drive[k - lat]).abs())
+        .fold(0.0f32, f32::max);
+    assert!(worst < 1e-3 * 15.0, "|out − in| up to {worst} V");
+}
+
+/// The amplifier's current limit: below the peak current the exact inverse asks for, the
+/// compensator gives way (counted) and its drive moves toward the plain one.
+#[test]
+fn the_amplifiers_current_limit_is_counted_and_gives_way() {
+    let spk = common::preset("driver-a");
+    let drive = drive_of("sine 70Hz 15V", 1.0);
+    let (free, c_free) = compensate(&spk, Strengths::all(), &settings(Strengths::all()), &drive);
+    assert_eq!(c_free.limited_samples(), 0);
+    let limited = CompensateSettings {
+        max_amps: 2.0,
+        ..settings(Strengths::all())
+    };
+    let (out, c) = compensate(&spk, Strengths::all(), &limited, &drive);
+    assert!(c.limited_samples() > 0);
+    let lat = c.latency_samples();
+    let distance = |a: &[f32]| {
+        (lat..drive.len())
+            .map(|k| f64::from(a[k] - drive[k - lat]).powi(2))
+            .sum::<f64>()
+    };
+    assert!(
+        distance(&out) < distance(&free),
+        "the limited drive is not closer to the plain one"
+    );
+}
+
 #[test]
 fn never_allocates_is_block_size_invariant_and_survives_nan() {
     let spk = common::preset("driver-b");

@@ -248,6 +248,8 @@ pub struct Compensator {
     unreached: bool,
     /// Crossfade of [`Compensator::set_enabled`].
     mix: Smoother,
+    /// Whether a strength is ramping (the controls are cooked anew each sample until none is).
+    controls_moving: bool,
 }
 
 impl Compensator {
@@ -318,6 +320,7 @@ impl Compensator {
             limited_samples: 0,
             unreached: false,
             mix: Smoother::new(1.0, ramp),
+            controls_moving: false,
         };
         c.recook();
         c.reset();
@@ -372,6 +375,7 @@ impl Compensator {
     pub fn set_strength(&mut self, effect: Effect, strength: f64) {
         if !strength.is_nan() {
             self.comp[effect.index()].set_target(strength.clamp(0.0, 1.0));
+            self.controls_moving = true;
         }
     }
 
@@ -381,6 +385,7 @@ impl Compensator {
     pub fn set_played_strength(&mut self, effect: Effect, strength: f64) {
         if !strength.is_nan() {
             self.speaker[effect.index()].set_target(strength.clamp(0.0, 1.0));
+            self.controls_moving = true;
         }
     }
 
@@ -434,12 +439,14 @@ impl Compensator {
         for s in self.comp.iter_mut().chain(self.speaker.iter_mut()) {
             s.snap();
         }
+        self.controls_moving = false;
         self.recook();
         self.z_ref = [0.0; N_STATE];
         self.u_ref = 0.0;
         self.shadow = [0.0; N_STATE];
         self.shadow_rate = self.rates(&self.shadow, 0.0).0;
-        let rest = self.instant_at(&self.shadow.clone(), 0.0).0;
+        let shadow = self.shadow;
+        let rest = self.instant_at(&shadow, 0.0).0;
         self.last = [rest; 2];
         self.pending = rest;
         self.pending_before_a = 0.0;
@@ -496,16 +503,16 @@ impl Compensator {
     }
 
     fn tick(&mut self, u_in: f32) -> f64 {
-        if self
-            .comp
-            .iter()
-            .chain(&self.speaker)
-            .any(Smoother::is_smoothing)
-        {
+        if self.controls_moving {
             for s in self.comp.iter_mut().chain(self.speaker.iter_mut()) {
                 s.next_value();
             }
             self.recook();
+            self.controls_moving = self
+                .comp
+                .iter()
+                .chain(&self.speaker)
+                .any(Smoother::is_smoothing);
         }
         let u = if u_in.is_finite() {
             f64::from(u_in)
