@@ -216,6 +216,10 @@ pub struct Protector {
     thermal_attack: f64,
     x_target_m: f64,
     dt_target_k: f64,
+    /// The limits themselves (meters), and the predicted |x| of the sample last sent out.
+    x_limit_m: f64,
+    dt_limit_k: f64,
+    x_out_m: f64,
     /// The gain of the last sample sent out, and the smallest since the reset.
     gain_out: f64,
     gain_min: f64,
@@ -265,6 +269,9 @@ impl Protector {
             thermal_attack: per_sample(s.release_ms.min(20.0)),
             x_target_m: s.margin * s.x_limit_m,
             dt_target_k: s.margin * s.dt_limit_k,
+            x_limit_m: s.x_limit_m,
+            dt_limit_k: s.dt_limit_k,
+            x_out_m: 0.0,
             gain_out: 1.0,
             gain_min: 1.0,
             last_rise_k: 0.0,
@@ -289,6 +296,22 @@ impl Protector {
     /// The smallest gain sent out since the start or the last reset: the deepest reduction.
     pub fn min_gain(&self) -> f64 {
         self.gain_min
+    }
+
+    /// How close the predicted excursion of the sample last sent out is to the limit:
+    /// |x| / `x_limit` (≥ 0; a meter).
+    pub fn excursion_ratio(&self) -> f64 {
+        self.x_out_m / self.x_limit_m
+    }
+
+    /// How close the predicted coil temperature rise is to its limit: ΔT_v / `dT_limit`
+    /// (≥ 0; 0 without a thermal limit; a meter).
+    pub fn temperature_ratio(&self) -> f64 {
+        if self.dt_limit_k.is_finite() {
+            self.last_rise_k.max(0.0) / self.dt_limit_k
+        } else {
+            0.0
+        }
     }
 
     /// Switches the protection on or off while audio runs: off, the drive only goes through
@@ -333,6 +356,7 @@ impl Protector {
             .process(&[(planned * u) as f32], &mut self.frame);
         let f = self.frame[0];
         let x = f.displacement.abs();
+        self.x_out_m = x;
         if x > self.x_target_m && n >= self.lat {
             self.lower_plan(n, self.x_target_m / x);
         }
