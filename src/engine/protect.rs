@@ -220,6 +220,7 @@ pub struct Protector {
     x_limit_m: f64,
     dt_limit_k: f64,
     x_out_m: f64,
+    margin: f64,
     /// The gain of the last sample sent out, and the smallest since the reset.
     gain_out: f64,
     gain_min: f64,
@@ -272,6 +273,7 @@ impl Protector {
             x_limit_m: s.x_limit_m,
             dt_limit_k: s.dt_limit_k,
             x_out_m: 0.0,
+            margin: s.margin,
             gain_out: 1.0,
             gain_min: 1.0,
             last_rise_k: 0.0,
@@ -319,6 +321,78 @@ impl Protector {
     /// [`BYPASS_FADE_MS`]. The predictor keeps running either way. Never allocates.
     pub fn set_enabled(&mut self, on: bool) {
         self.mix_target = if on { 1.0 } else { 0.0 };
+    }
+
+    /// Whether the protection is off and its crossfade over: the output is then the input
+    /// delayed by the latency, and a host may stop running the stage (feeding it with
+    /// [`Protector::feed_bypassed`]) and call [`Protector::start_faded_in`] to take it up
+    /// again.
+    pub fn is_bypassed(&self) -> bool {
+        self.mix == 0.0 && self.mix_target == 0.0
+    }
+
+    /// While bypassed and not run: keeps the input's history (V), so that
+    /// [`Protector::start_faded_in`] goes on from the delayed drive seamlessly. Never
+    /// allocates.
+    pub fn feed_bypassed(&mut self, input: &[f32]) {
+        let len = self.look + 1;
+        for u in input {
+            let k = self.n % len;
+            self.drive[k] = if u.is_finite() { f64::from(*u) } else { 0.0 };
+            self.plan[k] = 1.0;
+            self.fed[k] = 1.0;
+            self.n += 1;
+        }
+    }
+
+    /// The predictor back at rest and the protection switched on, fading in from nothing over
+    /// [`BYPASS_FADE_MS`]; the input's history is kept. Never allocates.
+    pub fn start_faded_in(&mut self) {
+        self.predictor.reset();
+        self.g_excursion = 1.0;
+        self.g_thermal = 1.0;
+        self.last_rise_k = 0.0;
+        self.plan.iter_mut().for_each(|v| *v = 1.0);
+        self.fed.iter_mut().for_each(|v| *v = 1.0);
+        self.mix = 0.0;
+        self.mix_target = 1.0;
+    }
+
+    /// New limits while audio runs (clamped as [`ProtectSettings::clamped`]; NaN ignored):
+    /// the excursion limit (m) and the coil temperature rise limit (K, `f64::INFINITY`:
+    /// none). Never allocates.
+    pub fn set_limits(&mut self, x_limit_m: f64, dt_limit_k: f64) {
+        let s = ProtectSettings {
+            x_limit_m: if x_limit_m.is_nan() { self.x_limit_m } else { x_limit_m },
+            dt_limit_k: if dt_limit_k.is_nan() { self.dt_limit_k } else { dt_limit_k },
+            margin: self.margin,
+            ..ProtectSettings::default()
+        }
+        .clamped();
+        self.x_limit_m = s.x_limit_m;
+        self.dt_limit_k = s.dt_limit_k;
+        self.x_target_m = s.margin * s.x_limit_m;
+        self.dt_target_k = s.margin * s.dt_limit_k;
+    }
+
+    /// A new release time (ms, clamped as [`ProtectSettings::clamped`]; NaN ignored). Never
+    /// allocates.
+    pub fn set_release_ms(&mut self, release_ms: f64) {
+        if release_ms.is_nan() {
+            return;
+        }
+        let ms = release_ms.clamp(0.1, 1e6);
+        let per_sample = |ms: f64| (-1.0 / (ms * 1e-3 * self.sample_rate_hz)).exp();
+        self.release = per_sample(ms);
+        self.thermal_release = per_sample(10.0 * ms);
+        self.thermal_attack = per_sample(ms.min(20.0));
+    }
+
+    /// The strength with which the speaker plays `effect` (what its engine was told), clamped
+    /// to `[0, 1]`, for the prediction; smoothed like the engine's controls; NaN ignored.
+    /// Never allocates.
+    pub fn set_played_strength(&mut self, effect: crate::model::Effect, strength: f64) {
+        self.predictor.set_strength(effect, strength);
     }
 
     /// Returns to rest: no history, gain 1. Never allocates.
