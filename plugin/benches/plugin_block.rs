@@ -15,13 +15,15 @@
 use std::time::Instant;
 use voicecoil::analysis::spectrum::alias_and_harmonic_db;
 use voicecoil::model::Strengths;
-use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode};
+use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode, ProtectionControls};
 use voicecoil_plugin::params::{OutputSignal, Quality};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
 
 const FS: f64 = 48_000.0;
 const QUALITIES: [Quality; 3] = [Quality::Eco, Quality::Auto, Quality::X4];
+/// The protection's look-ahead (ms; it is off in every run).
+const LOOKAHEAD_MS: f64 = 10.0;
 
 fn mode(distortion_only: bool) -> OutputMode {
     OutputMode {
@@ -38,6 +40,7 @@ fn controls(drive_v: f64) -> Controls {
         coil_shift_m: 0.0,
         compensate: false,
         compensation: Strengths::all(),
+        protection: ProtectionControls::default(),
     }
 }
 
@@ -62,8 +65,9 @@ fn block_seconds(
         compensate,
         ..controls(8.0)
     };
-    let [mut left, mut right] =
-        [(); 2].map(|_| ChannelEngine::new(&spk, &spk, &cfg, c, mode(dist_only), block).unwrap());
+    let [mut left, mut right] = [(); 2].map(|_| {
+        ChannelEngine::new(&spk, &spk, &cfg, c, mode(dist_only), block, LOOKAHEAD_MS).unwrap()
+    });
     let factor = voicecoil::engine::Processor::new(&spk, &cfg)
         .unwrap()
         .oversampling_factor();
@@ -115,8 +119,16 @@ fn aliasing_db(preset: PresetChoice, drive_v: f64, quality: Quality) -> (f64, f6
     let spk = preset.speaker().unwrap();
     let cfg = processor_config(FS, quality);
     let n = 2 * FS as usize;
-    let mut ch =
-        ChannelEngine::new(&spk, &spk, &cfg, controls(drive_v), mode(false), 4096).unwrap();
+    let mut ch = ChannelEngine::new(
+        &spk,
+        &spk,
+        &cfg,
+        controls(drive_v),
+        mode(false),
+        4096,
+        LOOKAHEAD_MS,
+    )
+    .unwrap();
     let mut io: Vec<f32> = (0..n)
         .map(|k| (2.0 * std::f64::consts::PI * 5000.0 * k as f64 / FS).sin() as f32)
         .collect();

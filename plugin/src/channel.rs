@@ -16,12 +16,22 @@
 //! model, which may differ from the speaker's) before the full model; its latency is always
 //! in the path, so that switching it is a crossfade and never moves the output in time: off,
 //! the drive only goes through a delay line of that latency (the compensator does not run);
-//! switched on, the compensator starts from rest and fades in over 20 ms. The linear model is
-//! fed the delayed, uncompensated drive: `dist_only` then plays what the compensation leaves.
+//! switched on, the compensator starts from rest and fades in over 20 ms.
+//!
+//! Protection (`prot_on`): after the compensation, the drive goes through a [`Protector`] of
+//! the speaker itself (the played model and strengths, not the compensator's) before the full
+//! model, as `render --compensate --protect` does. Its look-ahead is in the path the same way:
+//! off, a delay line of that length stands in and the protector only keeps the input's
+//! history (`Protector::feed_bypassed`); switched on, its predictor starts from rest and the
+//! gain fades in over `protect::BYPASS_FADE_MS`; switched off, it fades out and stops.
+//!
+//! The linear model is fed the plain drive delayed by both stages' latencies: `dist_only` then
+//! plays what the compensation and the protection leave, sample-aligned.
 
 use crate::ramp::Ramp;
 use std::sync::Arc;
 use voicecoil::engine::compensate::{CompensateSettings, Compensator};
+use voicecoil::engine::protect::{ProtectSettings, Protector};
 use voicecoil::engine::{
     process_pair, EngineError, Frame, Meters, Output, Processor, ProcessorConfig,
 };
@@ -44,6 +54,70 @@ pub struct Controls {
     pub compensate: bool,
     /// How much of each effect the compensation removes, 0..1.
     pub compensation: Strengths,
+    /// The protection stage's switch, limits and release.
+    pub protection: ProtectionControls,
+}
+
+/// The protection stage's controls that change while audio runs (its look-ahead, the
+/// latency, is fixed per engine set: `swap::EngineKey::lookahead_ms`). Out-of-range values
+/// are clamped by the stage (`ProtectSettings::clamped`), never refused.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProtectionControls {
+    /// Whether the drive is protected (a crossfade of `protect::BYPASS_FADE_MS`).
+    pub on: bool,
+    /// Largest allowed |x| (m).
+    pub x_limit_m: f64,
+    /// Largest allowed coil temperature rise (K); `f64::INFINITY`: no thermal limit.
+    pub dt_limit_k: f64,
+    /// Time constant with which the gain returns toward 1 (ms).
+    pub release_ms: f64,
+}
+
+impl Default for ProtectionControls {
+    /// Off, with `ProtectSettings::default()`'s limits and release.
+    fn default() -> Self {
+        let s = ProtectSettings::default();
+        ProtectionControls {
+            on: false,
+            x_limit_m: s.x_limit_m,
+            dt_limit_k: s.dt_limit_k,
+            release_ms: s.release_ms,
+        }
+    }
+}
+
+/// What the protection did over the samples since it was last read
+/// ([`ChannelEngine::take_protection`]); at rest (gain 1, ratios 0) while it does not run.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProtectionReading {
+    /// The smallest gain sent out (0 … 1).
+    pub gain_min: f64,
+    /// The largest predicted |x| / limit (`Protector::excursion_ratio`, ≥ 0).
+    pub excursion_ratio: f64,
+    /// The largest predicted coil temperature rise / limit (`Protector::temperature_ratio`,
+    /// ≥ 0; 0 without a thermal limit).
+    pub temperature_ratio: f64,
+}
+
+impl Default for ProtectionReading {
+    fn default() -> Self {
+        ProtectionReading {
+            gain_min: 1.0,
+            excursion_ratio: 0.0,
+            temperature_ratio: 0.0,
+        }
+    }
+}
+
+impl ProtectionReading {
+    /// The worse of two readings (the deeper gain, the larger ratios).
+    pub fn worst(self, other: ProtectionReading) -> ProtectionReading {
+        ProtectionReading {
+            gain_min: self.gain_min.min(other.gain_min),
+            excursion_ratio: self.excursion_ratio.max(other.excursion_ratio),
+            temperature_ratio: self.temperature_ratio.max(other.temperature_ratio),
+        }
+    }
 }
 
 /// How the output sample is formed from the model's frames.
@@ -105,18 +179,46 @@ pub fn select(signal: OutputSignal, f: &Frame) -> f64 {
     }
 }
 
-/// The model pair for one channel, with its compensation and its output stage.
+/// `out[k]` = `input[k]` delayed by `line.len()` (≥ 1) samples through the ring `line`, whose
+/// next slot is `*pos`. Never allocates.
+fn delay(line: &mut [f32], pos: &mut usize, input: &[f32], out: &mut [f32]) {
+    let len = line.len();
+    for (x, y) in input.iter().zip(out.iter_mut()) {
+        *y = std::mem::replace(&mut line[*pos], *x);
+        *pos = if *pos + 1 == len { 0 } else { *pos + 1 };
+    }
+}
+
+/// The model pair for one channel, with its compensation, its protection and its output
+/// stage.
 pub struct ChannelEngine {
     main: Processor,
     /// The compensation, whether it runs (on, or fading out), the delay line that stands in for
-    /// it when it does not (its latency), and the drive in volts, compensated (digital) and
-    /// delayed (digital), a block each.
+    /// it when it does not (its latency), and, a block each: the drive in volts, the drive
+    /// delayed by the compensation's latency (digital), the compensation stage's output
+    /// (digital, and in volts for the protector).
     compensator: Compensator,
     compensating: bool,
     delay_line: Vec<f32>,
     delay_pos: usize,
     comp_volts: Vec<f32>,
+    comp_delayed: Vec<f32>,
     comp_drive: Vec<f32>,
+    stage_volts: Vec<f32>,
+    /// The protection, whether it runs (on, or fading out), the delay line that stands in for
+    /// it when it does not (its look-ahead), the delay line of the plain drive for the linear
+    /// model (the same length), the protector's output (V) and the drive of the full model
+    /// (digital), a block each, and what it did since it was last read.
+    protector: Protector,
+    protecting: bool,
+    prot_line: Vec<f32>,
+    prot_pos: usize,
+    plain_line: Vec<f32>,
+    plain_pos: usize,
+    prot_volts: Vec<f32>,
+    main_drive: Vec<f32>,
+    prot_reading: ProtectionReading,
+    /// The plain drive delayed by both stages (digital): the linear model's input.
     plain_drive: Vec<f32>,
     linear: Processor,
     /// Whether the linear model is being run (else it is idle and out of date).
@@ -156,8 +258,9 @@ pub fn raised_cosine(t: f64) -> f64 {
 }
 
 impl ChannelEngine {
-    /// Builds both processors of `speaker` and the compensator of `model` with `controls`
-    /// applied and snapped, output stage at `mode`. Allocates.
+    /// Builds both processors of `speaker`, the compensator of `model` and the protector of
+    /// `speaker` (look-ahead `lookahead_ms`, clamped to (0, `protect::MAX_LOOKAHEAD_MS`])
+    /// with `controls` applied and snapped, output stage at `mode`. Allocates.
     pub fn new(
         speaker: &Speaker,
         model: &Speaker,
@@ -165,6 +268,7 @@ impl ChannelEngine {
         controls: Controls,
         mode: OutputMode,
         max_block: usize,
+        lookahead_ms: f64,
     ) -> Result<ChannelEngine, EngineError> {
         let mut main = Processor::new(speaker, config)?;
         let mut linear = Processor::new(speaker, config)?;
@@ -186,6 +290,17 @@ impl ChannelEngine {
         compensator.set_enabled(controls.compensate);
         compensator.reset();
         let comp_latency = compensator.latency_samples();
+        let p = controls.protection;
+        let protect = ProtectSettings {
+            x_limit_m: p.x_limit_m,
+            dt_limit_k: p.dt_limit_k,
+            lookahead_ms,
+            release_ms: p.release_ms,
+            ..ProtectSettings::default()
+        };
+        let mut protector = Protector::new(speaker, controls.strengths, fs, &protect)?;
+        protector.set_enabled(p.on);
+        let prot_latency = protector.latency_samples().max(1);
         let samples = |ms: f64| (ms * 1e-3 * fs).round() as u32;
         let mut ch = ChannelEngine {
             meters: main.meters(),
@@ -195,7 +310,18 @@ impl ChannelEngine {
             delay_line: vec![0.0; comp_latency.max(1)],
             delay_pos: 0,
             comp_volts: vec![0.0; block],
+            comp_delayed: vec![0.0; block],
             comp_drive: vec![0.0; block],
+            stage_volts: vec![0.0; block],
+            protector,
+            protecting: p.on,
+            prot_line: vec![0.0; prot_latency],
+            prot_pos: 0,
+            plain_line: vec![0.0; prot_latency],
+            plain_pos: 0,
+            prot_volts: vec![0.0; block],
+            main_drive: vec![0.0; block],
+            prot_reading: ProtectionReading::default(),
             plain_drive: vec![0.0; block],
             linear,
             linear_running: false,
@@ -219,9 +345,16 @@ impl ChannelEngine {
         Ok(ch)
     }
 
-    /// Host samples of latency (the compensation's, on or off, and the processors').
+    /// Host samples of latency (the compensation's and the protection's, on or off, and the
+    /// processors').
     pub fn latency_samples(&self) -> usize {
-        self.main.latency_samples() + self.delay_line.len()
+        self.main.latency_samples() + self.delay_line.len() + self.prot_line.len()
+    }
+
+    /// What the protection did since the last call (at rest while it did not run), and
+    /// starts a new reading. Never allocates.
+    pub fn take_protection(&mut self) -> ProtectionReading {
+        std::mem::take(&mut self.prot_reading)
     }
 
     /// Samples on which the compensation gave way to the amplifier or the motor (since the
@@ -254,6 +387,7 @@ impl ChannelEngine {
             if c.strengths.get(e) != self.applied.strengths.get(e) {
                 self.main.set_strength(e, c.strengths.get(e));
                 self.compensator.set_played_strength(e, c.strengths.get(e));
+                self.protector.set_played_strength(e, c.strengths.get(e));
             }
             if c.compensation.get(e) != self.applied.compensation.get(e) {
                 self.compensator.set_strength(e, c.compensation.get(e));
@@ -267,11 +401,30 @@ impl ChannelEngine {
                 self.compensator.set_enabled(c.compensate);
             }
         }
+        let (p, was) = (c.protection, self.applied.protection);
+        if p.on != was.on {
+            if p.on && !self.protecting {
+                self.protector.start_faded_in();
+                self.protecting = true;
+            } else {
+                self.protector.set_enabled(p.on);
+            }
+        }
+        if p.x_limit_m != was.x_limit_m || p.dt_limit_k != was.dt_limit_k {
+            self.protector.set_limits(p.x_limit_m, p.dt_limit_k);
+        }
+        if p.release_ms != was.release_ms {
+            self.protector.set_release_ms(p.release_ms);
+        }
         self.applied = *c;
     }
 
-    /// Back to rest with `c` applied and snapped (no ramps). Never allocates.
+    /// Back to rest with `c` applied and snapped (no ramps; but a protection switched on here
+    /// after it had faded out fades in again, `Protector::reset` keeps its crossfade). Never
+    /// allocates.
     pub fn reset(&mut self, c: &Controls) {
+        // The protection is set here, not toggled (no start from rest that reset undoes).
+        self.applied.protection.on = c.protection.on;
         self.apply(c);
         self.main.reset();
         self.linear.reset();
@@ -280,6 +433,14 @@ impl ChannelEngine {
         self.compensating = c.compensate;
         self.delay_line.iter_mut().for_each(|v| *v = 0.0);
         self.delay_pos = 0;
+        self.protector.set_enabled(c.protection.on);
+        self.protector.reset();
+        self.protecting = c.protection.on;
+        self.prot_line.iter_mut().for_each(|v| *v = 0.0);
+        self.prot_pos = 0;
+        self.plain_line.iter_mut().for_each(|v| *v = 0.0);
+        self.plain_pos = 0;
+        self.prot_reading = ProtectionReading::default();
         self.ms_main = 0.0;
         self.ms_linear = 0.0;
     }
@@ -382,7 +543,7 @@ impl ChannelEngine {
             let chunk = &mut io[start..start + n];
             self.drive(chunk);
             self.main
-                .process(&self.comp_drive[..n], &mut self.main_frames[..n]);
+                .process(&self.main_drive[..n], &mut self.main_frames[..n]);
             self.run_linear(n);
             self.write_output(chunk, &gain[start..start + n]);
             start += n;
@@ -420,8 +581,8 @@ impl ChannelEngine {
             process_pair(
                 &mut a.main,
                 &mut b.main,
-                &a.comp_drive[..n],
-                &b.comp_drive[..n],
+                &a.main_drive[..n],
+                &b.main_drive[..n],
                 &mut a.main_frames[..n],
                 &mut b.main_frames[..n],
             );
@@ -447,21 +608,25 @@ impl ChannelEngine {
         b.end_block();
     }
 
-    /// The drive of `chunk` (digital) through the compensation's latency: into `plain_drive`
-    /// delayed, into `comp_drive` compensated (the delayed drive when the compensation does
-    /// not run). The compensator works in volts: the drive times the drive setting (a drive
-    /// change is ramped by the processor, so for its 20 ms the two differ a little).
+    /// The drive of `chunk` (digital) through the compensation and the protection: into
+    /// `plain_drive` delayed by both latencies, into `main_drive` compensated and protected
+    /// (delayed where a stage does not run). The stages work in volts: the drive times the
+    /// drive setting (a drive change is ramped by the processor, so for its 20 ms the two
+    /// differ a little).
     fn drive(&mut self, chunk: &[f32]) {
         let n = chunk.len();
-        let len = self.delay_line.len();
-        for (k, x) in chunk.iter().enumerate() {
-            self.plain_drive[k] = std::mem::replace(&mut self.delay_line[self.delay_pos], *x);
-            self.delay_pos = if self.delay_pos + 1 == len {
-                0
-            } else {
-                self.delay_pos + 1
-            };
-        }
+        delay(
+            &mut self.delay_line,
+            &mut self.delay_pos,
+            chunk,
+            &mut self.comp_delayed[..n],
+        );
+        delay(
+            &mut self.plain_line,
+            &mut self.plain_pos,
+            &self.comp_delayed[..n],
+            &mut self.plain_drive[..n],
+        );
         let volts_per_unit = self.applied.drive_v;
         let scale = if volts_per_unit.abs() > 1e-9 {
             volts_per_unit
@@ -471,18 +636,48 @@ impl ChannelEngine {
         for (v, x) in self.comp_volts[..n].iter_mut().zip(chunk) {
             *v = (f64::from(*x) * scale) as f32;
         }
-        if !self.compensating {
+        if self.compensating {
+            self.compensator
+                .process(&self.comp_volts[..n], &mut self.stage_volts[..n]);
+            for (d, v) in self.comp_drive[..n].iter_mut().zip(&self.stage_volts[..n]) {
+                *d = (f64::from(*v) / scale) as f32;
+            }
+            if self.compensator.is_bypassed() {
+                self.compensating = false;
+            }
+        } else {
             self.compensator.feed_bypassed(&self.comp_volts[..n]);
-            self.comp_drive[..n].copy_from_slice(&self.plain_drive[..n]);
+            self.comp_drive[..n].copy_from_slice(&self.comp_delayed[..n]);
+            for (v, d) in self.stage_volts[..n].iter_mut().zip(&self.comp_drive[..n]) {
+                *v = (f64::from(*d) * scale) as f32;
+            }
+        }
+        // The protection's stand-in runs always, so that it is current when the stage stops.
+        delay(
+            &mut self.prot_line,
+            &mut self.prot_pos,
+            &self.comp_drive[..n],
+            &mut self.main_drive[..n],
+        );
+        if !self.protecting {
+            self.protector.feed_bypassed(&self.stage_volts[..n]);
             return;
         }
-        self.compensator
-            .process(&self.comp_volts[..n], &mut self.comp_drive[..n]);
-        for v in &mut self.comp_drive[..n] {
-            *v = (f64::from(*v) / scale) as f32;
+        // Sample by sample, for the meters: the deepest gain and the largest ratios.
+        let mut r = self.prot_reading;
+        for k in 0..n {
+            self.protector
+                .process(&self.stage_volts[k..k + 1], &mut self.prot_volts[k..k + 1]);
+            r.gain_min = r.gain_min.min(self.protector.gain());
+            r.excursion_ratio = r.excursion_ratio.max(self.protector.excursion_ratio());
+            r.temperature_ratio = r.temperature_ratio.max(self.protector.temperature_ratio());
         }
-        if self.compensator.is_bypassed() {
-            self.compensating = false;
+        self.prot_reading = r;
+        for (d, v) in self.main_drive[..n].iter_mut().zip(&self.prot_volts[..n]) {
+            *d = (f64::from(*v) / scale) as f32;
+        }
+        if self.protector.is_bypassed() {
+            self.protecting = false;
         }
     }
 

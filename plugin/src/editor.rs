@@ -1,4 +1,6 @@
-//! The egui editor: driver, drive, output, one toggle + strength per effect, and the meters
+//! The egui editor: driver, drive, output, the compensation and protection switches, one
+//! toggle + strength per effect, the protection's limits and meters (gain reduction,
+//! predicted excursion and temperature against their limits), and the engine's meters
 //! (excursion peak and DC against the preset's Xmax, temperature rise, RMS current,
 //! out-of-range / diverged). Reads the meters through atomics; never touches the engine.
 
@@ -15,7 +17,7 @@ use std::sync::Arc;
 use voicecoil::model::Effect;
 
 /// Editor size (logical pixels).
-pub const EDITOR_SIZE: (u32, u32) = (560, 700);
+pub const EDITOR_SIZE: (u32, u32) = (560, 890);
 
 /// The editor's app state.
 pub struct VoicecoilEditor {
@@ -123,7 +125,7 @@ impl nice_plug_egui::NiceEguiApp for VoicecoilEditor {
             ui.end_row();
         });
         ui.horizontal(|ui| {
-            for param in [&p.dist_only, &p.level_match, &p.comp_on] {
+            for param in [&p.dist_only, &p.level_match, &p.comp_on, &p.prot_on] {
                 let mut on = param.value();
                 if ui.checkbox(&mut on, param.name()).changed() {
                     setter.begin_set_parameter(param);
@@ -150,6 +152,44 @@ impl nice_plug_egui::NiceEguiApp for VoicecoilEditor {
         ui.separator();
         let m = &self.meters;
         let r = Ordering::Relaxed;
+        ui.label(RichText::new("Protection").strong());
+        egui::Grid::new("protection").num_columns(2).show(ui, |ui| {
+            for param in [
+                &p.prot_x_mm,
+                &p.prot_dt_k,
+                &p.prot_release_ms,
+                &p.prot_lookahead_ms,
+            ] {
+                ui.label(param.name());
+                ui.add(ParamSlider::for_param(param, &setter).with_width(200.0));
+                ui.end_row();
+            }
+        });
+        meter(
+            ui,
+            "Gain reduction",
+            m.protection_reduction_db.load(r),
+            24.0,
+            None,
+            "dB",
+        );
+        meter(
+            ui,
+            "Predicted x / limit",
+            m.protection_excursion_ratio.load(r),
+            1.5,
+            Some(1.0),
+            "",
+        );
+        meter(
+            ui,
+            "Predicted ΔT / limit",
+            m.protection_temperature_ratio.load(r),
+            1.5,
+            Some(1.0),
+            "",
+        );
+        ui.separator();
         let xmax = m.xmax_mm.load(r);
         let scale_mm = if xmax.is_finite() { 2.0 * xmax } else { 20.0 };
         let xmax = xmax.is_finite().then_some(xmax);

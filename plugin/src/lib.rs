@@ -18,7 +18,7 @@ pub mod swap;
 
 pub use nice_plug;
 
-use channel::{Controls, OutputMode};
+use channel::{Controls, OutputMode, ProtectionControls, ProtectionReading};
 use meters::UiMeters;
 use nice_plug::prelude::*;
 use params::{Quality, VoicecoilParams};
@@ -56,6 +56,12 @@ pub fn controls_from(params: &VoicecoilParams) -> Controls {
         coil_shift_m: f64::from(params.shift_mm.value()) * 1e-3,
         compensate: params.comp_on.value(),
         compensation,
+        protection: ProtectionControls {
+            on: params.prot_on.value(),
+            x_limit_m: f64::from(params.prot_x_mm.value()) * 1e-3,
+            dt_limit_k: params::dt_limit_k(params.prot_dt_k.value()),
+            release_ms: f64::from(params.prot_release_ms.value()),
+        },
     }
 }
 
@@ -79,6 +85,8 @@ pub struct Voicecoil {
     /// Sample rate, channels and block size of the activation.
     activation: Option<(f32, usize, usize)>,
     gain_buf: Vec<f32>,
+    /// The protection meters' hold (audio thread).
+    protection_hold: meters::ProtectionHold,
 }
 
 impl Default for Voicecoil {
@@ -92,6 +100,7 @@ impl Default for Voicecoil {
             builder: None,
             activation: None,
             gain_buf: Vec::new(),
+            protection_hold: meters::ProtectionHold::default(),
         }
     }
 }
@@ -108,6 +117,7 @@ impl Voicecoil {
             channels,
             max_block,
             mismatch_pct: self.params.comp_mismatch_pct.value(),
+            lookahead_ms: self.params.prot_lookahead_ms.value(),
         })
     }
 }
@@ -249,14 +259,23 @@ impl Plugin for Voicecoil {
         if let Some(latency) = events.latency_changed {
             context.set_latency_samples(latency);
         }
-        if let Some(set) = self.slot.current() {
+        let late_swaps = self.slot.late_swaps();
+        if let Some(set) = self.slot.current_mut() {
             self.meters.publish(
                 set.channels.iter().map(|c| c.meters()),
                 set.xmax_mm,
-                self.slot.late_swaps(),
+                late_swaps,
             );
             let limited = set.channels.iter().map(|c| c.compensation_limited()).max();
             self.meters.publish_compensation(limited.unwrap_or(0));
+            let reading = set
+                .channels
+                .iter_mut()
+                .fold(ProtectionReading::default(), |r, c| {
+                    r.worst(c.take_protection())
+                });
+            let rate = f64::from(set.key.sample_rate_hz);
+            self.protection_hold.publish(&self.meters, reading, n, rate);
         }
         ProcessStatus::Normal
     }

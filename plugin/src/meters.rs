@@ -6,6 +6,15 @@ use std::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use std::sync::{Arc, Mutex, Weak};
 use voicecoil::engine::Meters;
 
+use crate::channel::ProtectionReading;
+
+/// How long a protection meter holds a reading at least (ms; at most twice this): longer than
+/// an editor's refresh, so that the deepest gain reduction of a short dip is seen.
+pub const PROTECTION_HOLD_MS: f64 = 100.0;
+
+/// The deepest gain reduction the meter shows (dB): a gain of 0 reads as this.
+pub const PROTECTION_REDUCTION_MAX_DB: f64 = 120.0;
+
 /// The editor's view of the engine (the worst channel of the active driver).
 #[derive(Default)]
 pub struct UiMeters {
@@ -30,6 +39,14 @@ pub struct UiMeters {
     /// Samples on which the compensation gave way to the amplifier or the motor (the most of
     /// the channels, since the engine set was built or reset).
     pub compensation_limited: AtomicU32,
+    /// The protection's deepest gain reduction (dB, 0 … [`PROTECTION_REDUCTION_MAX_DB`]),
+    /// the worst channel, held for [`PROTECTION_HOLD_MS`] … twice that. 0 while it is off.
+    pub protection_reduction_db: AtomicF32,
+    /// The protection's largest predicted |x| / excursion limit (≥ 0), held likewise.
+    pub protection_excursion_ratio: AtomicF32,
+    /// The protection's largest predicted coil temperature rise / its limit (≥ 0; 0 without
+    /// a thermal limit), held likewise.
+    pub protection_temperature_ratio: AtomicF32,
 }
 
 /// The meters of every instance alive in this process (weak: an instance owns its meters).
@@ -91,5 +108,57 @@ impl UiMeters {
             limited_samples.min(u64::from(u32::MAX)) as u32,
             Ordering::Relaxed,
         );
+    }
+}
+
+/// The audio thread's hold of the protection meters: a reading is shown for at least
+/// [`PROTECTION_HOLD_MS`] (the worse of the present window and the one before it).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ProtectionHold {
+    current: ProtectionReading,
+    previous: ProtectionReading,
+    /// Samples in the present window.
+    age: usize,
+}
+
+impl ProtectionHold {
+    /// Takes the reading of `samples` host samples at `sample_rate_hz` and publishes the held
+    /// values into `meters`. Audio thread; never allocates.
+    pub fn publish(
+        &mut self,
+        meters: &UiMeters,
+        reading: ProtectionReading,
+        samples: usize,
+        sample_rate_hz: f64,
+    ) {
+        let window = (PROTECTION_HOLD_MS * 1e-3 * sample_rate_hz) as usize;
+        if self.age >= window {
+            self.previous = self.current;
+            self.current = reading;
+            self.age = 0;
+        } else {
+            self.current = self.current.worst(reading);
+        }
+        self.age += samples;
+        let held = self.current.worst(self.previous);
+        let reduction_db =
+            (-20.0 * held.gain_min.max(0.0).log10()).clamp(0.0, PROTECTION_REDUCTION_MAX_DB);
+        let finite = |v: f64| {
+            if v.is_finite() {
+                v.max(0.0) as f32
+            } else {
+                0.0
+            }
+        };
+        let r = Ordering::Relaxed;
+        meters
+            .protection_reduction_db
+            .store(finite(reduction_db), r);
+        meters
+            .protection_excursion_ratio
+            .store(finite(held.excursion_ratio), r);
+        meters
+            .protection_temperature_ratio
+            .store(finite(held.temperature_ratio), r);
     }
 }

@@ -16,16 +16,60 @@
 //! | `comp_on` | nonlinear compensation of the drive (docs/compensation.md): the drive that makes the speaker move as its model with the compensated effects off would; a 20 ms crossfade | bool |
 //! | `c_bl` `c_kms` `c_le` `c_l2` `c_r2` `c_bf` `c_reluctance` `c_box` `c_doppler` `c_thermal` `c_creep` `c_le_i` | how much of each effect the compensation removes (smoothed 20 ms) | 0 … 1 |
 //! | `comp_mismatch` | the compensator's model off by this much in every parameter and curve (`voicecoil::synthetic::mismatched`, seed 7), to hear what a wrong model leaves; rebuilds the engine like `quality` | 0 … 10 % |
+//! | `prot_on` | the protection stage (docs/protection.md): the speaker's own model run ahead of the drive lowers a smooth gain so the predicted excursion and coil temperature rise stay inside the limits below; a 20 ms crossfade | bool |
+//! | `prot_x_mm` | the excursion limit; default the default driver's Xmax ([`default_x_limit_mm`]) | 0.5 … 30 mm |
+//! | `prot_dt_k` | the coil temperature rise limit; the top of the range is `off` (no thermal limit, the default) | 10 … 200 K, off |
+//! | `prot_lookahead_ms` | how far the protection looks ahead, its latency (default `ProtectSettings::default().lookahead_ms`); not automatable, rebuilds the engine like `quality` | 1 … 100 ms |
+//! | `prot_release_ms` | the time constant with which the protection's gain returns to 1 (default `ProtectSettings::default().release_ms`) | 10 … 2000 ms |
 //!
-//! `preset`, `quality` and `enclosure` rebuild the engine: the new `Processor`s are built on
-//! the plugin's builder thread (on the audio thread when the host renders offline), handed to
-//! the audio thread through a lock-free queue and crossfaded in over
-//! [`crate::swap::SWAP_FADE_MS`] from a sample fixed by the automation alone
-//! ([`crate::swap::SwapTiming`]); the old ones are dropped off the audio thread.
+//! Values the host sends are clamped to the ranges (and the protection's by
+//! `ProtectSettings::clamped`), never refused.
+//!
+//! `preset`, `quality`, `enclosure`, `comp_mismatch` and `prot_lookahead_ms` rebuild the
+//! engine: the new `Processor`s are built on the plugin's builder thread (on the audio thread
+//! when the host renders offline), handed to the audio thread through a lock-free queue and
+//! crossfaded in over [`crate::swap::SWAP_FADE_MS`] from a sample fixed by the automation
+//! alone ([`crate::swap::SwapTiming`]); the old ones are dropped off the audio thread. A
+//! changed look-ahead changes the latency reported to the host.
 
 use crate::presets::PresetChoice;
 use nice_plug::prelude::*;
+use std::sync::Arc;
+use voicecoil::engine::protect::{ProtectSettings, MAX_LOOKAHEAD_MS};
 use voicecoil::model::Effect;
+
+/// The driver a new instance plays.
+pub const DEFAULT_PRESET: PresetChoice = PresetChoice::DriverB;
+
+/// Range of `prot_x_mm` (mm).
+pub const PROTECT_X_RANGE_MM: (f32, f32) = (0.5, 30.0);
+/// Range of `prot_dt_k` (K); its top, [`PROTECT_DT_OFF_K`], means no thermal limit.
+pub const PROTECT_DT_RANGE_K: (f32, f32) = (10.0, PROTECT_DT_OFF_K);
+/// The value of `prot_dt_k` that switches the thermal limit off (shown `off`).
+pub const PROTECT_DT_OFF_K: f32 = 200.0;
+/// Range of `prot_lookahead_ms` (ms).
+pub const PROTECT_LOOKAHEAD_RANGE_MS: (f32, f32) = (1.0, MAX_LOOKAHEAD_MS as f32);
+/// Range of `prot_release_ms` (ms).
+pub const PROTECT_RELEASE_RANGE_MS: (f32, f32) = (10.0, 2000.0);
+
+/// The default of `prot_x_mm` (mm): the Xmax [`DEFAULT_PRESET`] states (Driver B: 8 mm),
+/// else `ProtectSettings::default().x_limit_m`; within [`PROTECT_X_RANGE_MM`]. Parses the
+/// bundled preset: main thread.
+pub fn default_x_limit_mm() -> f32 {
+    let xmax_m = DEFAULT_PRESET.speaker().ok().and_then(|s| s.xmax_m);
+    let mm = (xmax_m.unwrap_or(ProtectSettings::default().x_limit_m) * 1e3) as f32;
+    mm.clamp(PROTECT_X_RANGE_MM.0, PROTECT_X_RANGE_MM.1)
+}
+
+/// The coil temperature rise limit (K) a `prot_dt_k` value means: `f64::INFINITY` (none) at
+/// [`PROTECT_DT_OFF_K`] and above.
+pub fn dt_limit_k(value: f32) -> f64 {
+    if value >= PROTECT_DT_OFF_K {
+        f64::INFINITY
+    } else {
+        f64::from(value)
+    }
+}
 
 /// Digital full scale of each output signal: pressure 1 Pa, displacement 10 mm, current 10 A.
 pub const PRESSURE_FULL_SCALE_PA: f64 = 1.0;
@@ -222,6 +266,16 @@ pub struct VoicecoilParams {
     pub c_le_i: FloatParam,
     #[id = "comp_mismatch"]
     pub comp_mismatch_pct: FloatParam,
+    #[id = "prot_on"]
+    pub prot_on: BoolParam,
+    #[id = "prot_x_mm"]
+    pub prot_x_mm: FloatParam,
+    #[id = "prot_dt_k"]
+    pub prot_dt_k: FloatParam,
+    #[id = "prot_lookahead_ms"]
+    pub prot_lookahead_ms: FloatParam,
+    #[id = "prot_release_ms"]
+    pub prot_release_ms: FloatParam,
 }
 
 /// Continuous parameters have no step size: a host's value is applied as sent (to f32) and
@@ -229,6 +283,26 @@ pub struct VoicecoilParams {
 /// 0.3 became 0.91 V instead of 0.90919 V, read back as 0.300075). The display rounds.
 fn shown_with(param: FloatParam, decimals: usize) -> FloatParam {
     param.with_value_to_string(formatters::v2s_f32_rounded(decimals))
+}
+
+/// `prot_dt_k`: a number of kelvin, `off` at the top.
+fn temperature_limit() -> FloatParam {
+    let (min, max) = PROTECT_DT_RANGE_K;
+    FloatParam::new("Temperature limit", max, FloatRange::Linear { min, max })
+        .with_value_to_string(Arc::new(|v| {
+            if dt_limit_k(v).is_finite() {
+                format!("{v:.0} K")
+            } else {
+                "off".to_string()
+            }
+        }))
+        .with_string_to_value(Arc::new(|s| {
+            let s = s.trim();
+            if s.eq_ignore_ascii_case("off") || s.eq_ignore_ascii_case("inf") {
+                return Some(PROTECT_DT_OFF_K);
+            }
+            s.trim_end_matches(['K', 'k']).trim().parse::<f32>().ok()
+        }))
 }
 
 fn strength(effect: Effect) -> FloatParam {
@@ -249,7 +323,7 @@ fn unit_param(name: String) -> FloatParam {
 impl Default for VoicecoilParams {
     fn default() -> Self {
         VoicecoilParams {
-            preset: EnumParam::new("Driver", PresetChoice::DriverB),
+            preset: EnumParam::new("Driver", DEFAULT_PRESET),
             drive_v: shown_with(
                 FloatParam::new(
                     "Drive",
@@ -331,6 +405,50 @@ impl Default for VoicecoilParams {
             )
             .with_unit(" %")
             .non_automatable(),
+            prot_on: BoolParam::new("Protection", false),
+            prot_x_mm: shown_with(
+                FloatParam::new(
+                    "Excursion limit",
+                    default_x_limit_mm(),
+                    FloatRange::Skewed {
+                        min: PROTECT_X_RANGE_MM.0,
+                        max: PROTECT_X_RANGE_MM.1,
+                        factor: FloatRange::skew_factor(-1.0),
+                    },
+                ),
+                2,
+            )
+            .with_unit(" mm"),
+            prot_dt_k: temperature_limit(),
+            prot_lookahead_ms: shown_with(
+                FloatParam::new(
+                    "Look-ahead",
+                    (ProtectSettings::default().lookahead_ms as f32)
+                        .clamp(PROTECT_LOOKAHEAD_RANGE_MS.0, PROTECT_LOOKAHEAD_RANGE_MS.1),
+                    FloatRange::Skewed {
+                        min: PROTECT_LOOKAHEAD_RANGE_MS.0,
+                        max: PROTECT_LOOKAHEAD_RANGE_MS.1,
+                        factor: FloatRange::skew_factor(-1.0),
+                    },
+                ),
+                1,
+            )
+            .with_unit(" ms")
+            .non_automatable(),
+            prot_release_ms: shown_with(
+                FloatParam::new(
+                    "Release",
+                    (ProtectSettings::default().release_ms as f32)
+                        .clamp(PROTECT_RELEASE_RANGE_MS.0, PROTECT_RELEASE_RANGE_MS.1),
+                    FloatRange::Skewed {
+                        min: PROTECT_RELEASE_RANGE_MS.0,
+                        max: PROTECT_RELEASE_RANGE_MS.1,
+                        factor: FloatRange::skew_factor(-2.0),
+                    },
+                ),
+                0,
+            )
+            .with_unit(" ms"),
         }
     }
 }

@@ -1,4 +1,5 @@
-//! Changing the driver, enclosure or oversampling quality while playing: a new set of
+//! Changing the driver, enclosure, oversampling quality, compensator model error or
+//! protection look-ahead while playing: a new set of
 //! processors is built off the audio thread (they allocate), handed to the audio thread through
 //! a lock-free queue, crossfaded in over [`SWAP_FADE_MS`], and the old set is handed back
 //! through a second queue to be dropped off the audio thread.
@@ -49,6 +50,8 @@ pub struct EngineKey {
     pub max_block: usize,
     /// The compensator's model error (%, `comp_mismatch`).
     pub mismatch_pct: f32,
+    /// The protection's look-ahead (ms, `prot_lookahead_ms`): part of the latency.
+    pub lookahead_ms: f32,
 }
 
 /// One processor pair per channel, for one key.
@@ -99,12 +102,19 @@ pub fn build_engine_set(
     let mut channels = Vec::with_capacity(key.channels);
     for _ in 0..key.channels {
         channels.push(
-            ChannelEngine::new(&speaker, &model, &cfg, controls, mode, key.max_block).map_err(
-                |source| BuildError::Engine {
-                    preset: key.preset.source().1,
-                    source,
-                },
-            )?,
+            ChannelEngine::new(
+                &speaker,
+                &model,
+                &cfg,
+                controls,
+                mode,
+                key.max_block,
+                f64::from(key.lookahead_ms),
+            )
+            .map_err(|source| BuildError::Engine {
+                preset: key.preset.source().1,
+                source,
+            })?,
         );
     }
     let latency_samples = channels.first().map_or(0, |c| c.latency_samples() as u32);

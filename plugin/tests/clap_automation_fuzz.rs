@@ -1,7 +1,8 @@
 //! A million hostile automation events through the plugin's CLAP entry (the nice-plug
 //! wrapper and the plugin, compiled into this test binary: `Host::load_in_process`, no bundle
 //! needed): every parameter, in-range values, ends, NaN, infinities and far out-of-range
-//! values, densely packed into short blocks, driver/enclosure/quality switches among them.
+//! values, densely packed into short blocks, driver/enclosure/quality/model-error/look-ahead
+//! switches among them.
 //! Checked: every output sample is finite and never a denormal (also through a silent tail
 //! after it), no allocation or free inside `process` (the counting global allocator), and
 //! the meters stay finite and within the engine's divergence bounds.
@@ -73,21 +74,26 @@ fn a_million_hostile_events_give_no_nan_no_denormal_no_allocation_and_bounded_me
     while events < total {
         let block = 1 + rng.below(MAX_BLOCK) as usize;
         let mut changes = Vec::with_capacity(MAX_EVENTS_PER_BLOCK as usize + 1);
-        // A switch of driver, enclosure or quality every 50..150 ms (so that some land).
+        // A switch of driver, enclosure, quality, model error or look-ahead every 50..150 ms
+        // (so that some land).
         if pos >= next_switch {
             let p = switchers[rng.below(switchers.len() as u64) as usize];
-            // Not `1x (eco)` (the last quality): its latency differs, and nice-plug logs a
-            // warning (which allocates) when a plugin reports a latency change to a host
-            // without the latency extension, as this one.
-            let max = if p.id == clap_param_id("quality") {
-                p.max - 1.0
+            // No latency change: nice-plug logs a warning (which allocates, in a build with
+            // debug assertions) when a plugin reports one to a host without the latency
+            // extension, as this one. So not `1x (eco)` (the last quality, one sample more),
+            // and the look-ahead only between its default and 0.0001 above it (6 µs at the
+            // default 10 ms: the same number of samples, a rebuild without a latency change).
+            let value = if p.id == clap_param_id("prot_lookahead_ms") {
+                p.default + 1e-4 * rng.below(2) as f64
+            } else if p.id == clap_param_id("quality") {
+                random_value(&mut rng, p.max - 1.0, p.stepped)
             } else {
-                p.max
+                random_value(&mut rng, p.max, p.stepped)
             };
             changes.push(ParamChange {
                 time: rng.below(block as u64) as u32,
                 id: p.id,
-                value: random_value(&mut rng, max, p.stepped),
+                value,
             });
             switches += 1;
             next_switch = pos + 2_400 + rng.below(4_800) as usize;

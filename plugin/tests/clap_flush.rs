@@ -56,13 +56,19 @@ fn every_parameter_flushed_while_inactive_reads_back_as_sent() {
 
 /// The plain value of CLAP value `v` of the continuous parameter named `name`, computed as
 /// nice-plug maps the ranges in `plugin/src/params.rs` (in f32): drive `0.1 + 99.9 v⁴` V,
-/// shift `−10 + 20 v` mm, output gain `−60 + 100 v` dB, strengths `v`.
+/// shift `−10 + 20 v` mm, output gain `−60 + 100 v` dB, excursion limit `0.5 + 29.5 v²` mm,
+/// temperature limit `10 + 190 v` K, look-ahead `1 + 99 v²` ms, release `10 + 1990 v⁴` ms,
+/// strengths `v`.
 fn plain_of(name: &str, v: f64) -> f64 {
     let v = (v as f32).clamp(0.0, 1.0);
     f64::from(match name {
         "Drive" => v.powf(4.0) * 99.9 + 0.1,
         "Coil shift" => v * 20.0 - 10.0,
         "Output gain" => v * 100.0 - 60.0,
+        "Excursion limit" => v.powf(2.0) * 29.5 + 0.5,
+        "Temperature limit" => v * 190.0 + 10.0,
+        "Look-ahead" => v.powf(2.0) * 99.0 + 1.0,
+        "Release" => v.powf(4.0) * 1990.0 + 10.0,
         _ => v,
     })
 }
@@ -101,7 +107,7 @@ fn engine_controls_flushed_while_inactive_apply_exactly_from_the_first_sample() 
         p.snap_controls();
         let mut frames = vec![Default::default(); x.len()];
         p.process(
-            &common::reference::through_compensation_latency(x, FS),
+            &common::reference::through_stages_latency(x, FS),
             &mut frames,
         );
         frames

@@ -97,9 +97,15 @@ fn output_is_render_offline_delayed_by_reported_latency() {
     let engine_latency = voicecoil::engine::Processor::new(&speaker, &cfg)
         .unwrap()
         .latency_samples();
-    // The compensation's latency is always in the path (a delay line while it is off).
+    // The compensation's latency and the protection's look-ahead are always in the path
+    // (delay lines while they are off).
     let comp_latency = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
-    assert_eq!(latency, engine_latency + comp_latency, "reported latency");
+    let prot_latency = protection_latency(sample_rate_hz);
+    assert_eq!(
+        latency,
+        engine_latency + comp_latency + prot_latency,
+        "reported latency"
+    );
     for ch in 0..2 {
         let volts: Vec<f32> = input[ch].iter().map(|x| x * 8.0).collect();
         let frames = render_offline(&speaker, &cfg, Strengths::all(), &volts).unwrap();
@@ -114,7 +120,8 @@ fn output_is_render_offline_delayed_by_reported_latency() {
 
 /// `comp_on` switched on at the first sample: the plugin's output is the engine fed with the
 /// compensator's drive (the library's `Compensator` run directly, taken up at that sample as
-/// the plugin does), delayed by the engine's latency; the compensation acted.
+/// the plugin does, then through the protection's look-ahead), delayed by the engine's
+/// latency; the compensation acted.
 #[test]
 fn compensation_on_is_the_engine_fed_with_the_compensators_drive() {
     require_bundle!();
@@ -148,6 +155,7 @@ fn compensation_on_is_the_engine_fed_with_the_compensators_drive() {
         comp.start_faded_in();
         let mut drive = vec![0.0f32; n];
         comp.process(&volts, &mut drive);
+        let drive = delayed(&drive, protection_latency(sample_rate_hz));
         let frames = render_offline(&speaker, &cfg, Strengths::all(), &drive).unwrap();
         let expect: Vec<f32> = frames[..n - engine_latency]
             .iter()
@@ -156,7 +164,7 @@ fn compensation_on_is_the_engine_fed_with_the_compensators_drive() {
         let d = max_rel_diff(&out[ch][engine_latency..], &expect);
         assert!(d < 1e-5, "channel {ch}: {d:e}");
         let plain = render_offline(&speaker, &cfg, Strengths::all(), &volts).unwrap();
-        let lat = engine_latency + comp.latency_samples();
+        let lat = engine_latency + comp.latency_samples() + protection_latency(sample_rate_hz);
         let moved = plain[..n - lat]
             .iter()
             .zip(&out[ch][lat..])
@@ -166,6 +174,67 @@ fn compensation_on_is_the_engine_fed_with_the_compensators_drive() {
         assert!(
             moved > 1e-3,
             "channel {ch}: the compensation changed nothing ({moved:e})"
+        );
+    }
+}
+
+/// `prot_on` switched on at the first sample with an excursion limit the tones pass (CLAP
+/// 0.2: 1.68 mm): the plugin's output is the engine fed with the protected drive (the
+/// library's `Protector` of the same speaker run directly on the drive delayed by the
+/// compensation's latency, taken up at that sample as the plugin does), delayed by the
+/// engine's latency; the protection acted.
+#[test]
+fn protection_on_is_the_engine_fed_with_the_protectors_drive() {
+    require_bundle!();
+    use voicecoil::engine::protect::{ProtectSettings, Protector};
+    use voicecoil_plugin::nice_plug::prelude::Param;
+    use voicecoil_plugin::params::{dt_limit_k, VoicecoilParams};
+    let sample_rate_hz = 48_000.0;
+    let n = 12_000;
+    let input = stereo_input(sample_rate_hz, n);
+    let x_clap = 0.2;
+    let changes = [
+        Change::new(0, "prot_on", 1.0),
+        Change::new(0, "prot_x_mm", x_clap),
+    ];
+    let mut active = Host::load().activate(sample_rate_hz, 512, 2);
+    let out = active.process_signal(&input, 333, &host_changes(&changes));
+    active.deactivate();
+    let params = VoicecoilParams::default();
+    let settings = ProtectSettings {
+        x_limit_m: f64::from(params.prot_x_mm.preview_plain(x_clap as f32)) * 1e-3,
+        dt_limit_k: dt_limit_k(params.prot_dt_k.value()),
+        lookahead_ms: f64::from(params.prot_lookahead_ms.value()),
+        release_ms: f64::from(params.prot_release_ms.value()),
+        ..ProtectSettings::default()
+    };
+    assert!((settings.x_limit_m - 1.68e-3).abs() < 1e-6, "{settings:?}");
+    let speaker = PresetChoice::DriverB.speaker().unwrap();
+    let cfg = processor_config(sample_rate_hz, Quality::Auto);
+    let engine_latency = voicecoil::engine::Processor::new(&speaker, &cfg)
+        .unwrap()
+        .latency_samples();
+    for ch in 0..2 {
+        let volts: Vec<f32> = input[ch].iter().map(|x| x * 8.0).collect();
+        let volts = delayed(&volts, compensation_latency(sample_rate_hz));
+        let mut prot =
+            Protector::new(&speaker, Strengths::all(), sample_rate_hz, &settings).unwrap();
+        prot.set_enabled(false);
+        prot.reset();
+        prot.start_faded_in();
+        let mut drive = vec![0.0f32; n];
+        prot.process(&volts, &mut drive);
+        let frames = render_offline(&speaker, &cfg, Strengths::all(), &drive).unwrap();
+        let expect: Vec<f32> = frames[..n - engine_latency]
+            .iter()
+            .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)
+            .collect();
+        let d = max_rel_diff(&out[ch][engine_latency..], &expect);
+        assert!(d < 1e-5, "channel {ch}: {d:e}");
+        assert!(
+            prot.min_gain() < 0.8,
+            "channel {ch}: the protection did not act (gain {})",
+            prot.min_gain()
         );
     }
 }
@@ -298,7 +367,7 @@ fn distortion_output_is_full_minus_linear_model() {
     lin.snap_controls();
     let mut frames = vec![Default::default(); n];
     lin.process(
-        &through_compensation_latency(&input[0], sample_rate_hz),
+        &through_stages_latency(&input[0], sample_rate_hz),
         &mut frames,
     );
     let expect: Vec<f32> = full

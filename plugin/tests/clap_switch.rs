@@ -1,4 +1,4 @@
-//! Switching what rebuilds the engine (preset, enclosure, quality) and what starts the linear
+//! Switching what rebuilds the engine (preset, enclosure, quality, look-ahead) and what starts the linear
 //! model (dist_only, level_match) while a tone plays, through the BUILT `.clap`:
 //! no click, the right result after the stated settle, and the output bit-identical to the
 //! full model whenever the linear model is idle.
@@ -36,7 +36,7 @@ fn engine_pressure(preset: PresetChoice, strengths: Strengths, input: &[f32]) ->
     p.set_strengths(strengths);
     p.snap_controls();
     let mut frames = vec![Default::default(); input.len()];
-    p.process(&through_compensation_latency(input, FS), &mut frames);
+    p.process(&through_stages_latency(input, FS), &mut frames);
     frames
         .iter()
         .map(|f| (f.pressure / PRESSURE_FULL_SCALE_PA) as f32)
@@ -78,7 +78,8 @@ fn swap_frame(at_block: usize) -> usize {
 ///   that bound for the preset switch;
 /// - the switch happened: after the preset switch the output is Driver A's (closer to its
 ///   render than to Driver B's by 10×, 0.4 s after);
-/// - the latency reported to the host follows: eco (`Factor(1)`) has one sample more.
+/// - the latency reported to the host follows: eco (`Factor(1)`) has one sample more, a
+///   longer look-ahead (10 → 25.75 ms) 756 samples more.
 #[test]
 fn preset_enclosure_and_quality_switch_without_click() {
     require_bundle!();
@@ -88,9 +89,10 @@ fn preset_enclosure_and_quality_switch_without_click() {
     let input = sine(45.0, 1.0, n);
     let id = voicecoil_plugin::clap_param_id;
     let cases = [
-        ("preset", 0.0),    // driver-a
-        ("enclosure", 2.0), // sealed
-        ("quality", 4.0),   // eco
+        ("preset", 0.0),            // driver-a
+        ("enclosure", 2.0),         // sealed
+        ("quality", 4.0),           // eco
+        ("prot_lookahead_ms", 0.5), // 1 + 99 · 0.5² = 25.75 ms
     ];
     let mut report = Vec::new();
     for (name, value) in cases {
@@ -139,6 +141,11 @@ fn preset_enclosure_and_quality_switch_without_click() {
                 assert_eq!(lat0, lat1);
             }
             "quality" => assert_eq!(lat1, lat0 + 1, "eco has one sample more latency"),
+            "prot_lookahead_ms" => {
+                let longer = (25.75e-3 * FS).round() as u32;
+                let default = protection_latency(FS) as u32;
+                assert_eq!(lat1, lat0 + longer - default, "the look-ahead is latency");
+            }
             _ => assert_eq!(lat0, lat1),
         }
     }

@@ -1,8 +1,9 @@
 //! What the plugin's `process` runs per block (control changes, the model pair, output
-//! forming with its crossfades and the linear model's start and stop, meter publishing, the
-//! engine-set swap with its crossfade and hand-back) never allocates: a counting global
-//! allocator sees zero allocations on the audio thread across toggles, mode switches, extreme
-//! controls and preset/enclosure/quality switches. Only the calling thread is counted, so the
+//! forming with its crossfades and the linear model's start and stop, the compensation's and
+//! the protection's start, fade and stop, meter publishing, the engine-set swap with its
+//! crossfade and hand-back) never allocates: a counting global allocator sees zero
+//! allocations on the audio thread across toggles, mode switches, extreme controls and
+//! preset/enclosure/quality/look-ahead switches. Only the calling thread is counted, so the
 //! "background" work (building and dropping engine sets) may allocate.
 //! (The engine's own no-allocation test covers `Processor`; the nice-plug wrapper is covered
 //! by nice-plug's `assert_process_allocs` feature in its debug builds.)
@@ -14,9 +15,11 @@ use std::sync::Arc;
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
+use voicecoil::engine::protect::ProtectSettings;
 use voicecoil::model::{Effect, Strengths};
-use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode};
-use voicecoil_plugin::meters::UiMeters;
+use voicecoil_plugin::channel::ProtectionReading;
+use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode, ProtectionControls};
+use voicecoil_plugin::meters::{ProtectionHold, UiMeters};
 use voicecoil_plugin::params::{EnclosureChoice, OutputSignal, Quality};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::processor_config;
@@ -31,6 +34,7 @@ fn the_per_block_path_never_allocates() {
         coil_shift_m: 0.0,
         compensate: false,
         compensation: Strengths::all(),
+        protection: ProtectionControls::default(),
     };
     let modes = [
         OutputMode {
@@ -54,7 +58,7 @@ fn the_per_block_path_never_allocates() {
         .map(|p| {
             let spk = p.speaker().unwrap();
             (0..2)
-                .map(|_| ChannelEngine::new(&spk, &spk, &cfg, base, modes[0], 512).unwrap())
+                .map(|_| ChannelEngine::new(&spk, &spk, &cfg, base, modes[0], 512, 10.0).unwrap())
                 .collect()
         })
         .collect();
@@ -62,6 +66,8 @@ fn the_per_block_path_never_allocates() {
     let gain = vec![0.5f32; 512];
     let mut io = vec![0.0f32; 512];
     let drives = [8.0, 100.0, 0.1, f64::NAN, 1e9, 30.0];
+    let mut hold = ProtectionHold::default();
+    let mut protected = 0.0f64;
     set_counting(true);
     for step in 0..60usize {
         let preset = step / 20;
@@ -74,6 +80,13 @@ fn the_per_block_path_never_allocates() {
         // compensation strength moving.
         c.compensate = step % 4 < 2;
         c.compensation = Strengths::all().with(e, if step % 3 == 0 { 0.0 } else { 0.7 });
+        // The protection on for three steps in five (starts from rest, fades out, stops),
+        // with a limit low enough to act, limits and release moving, a thermal limit on and
+        // off, and NaN.
+        c.protection.on = step % 5 < 3;
+        c.protection.x_limit_m = [0.5e-3, 2e-3, 8e-3, f64::NAN][step % 4];
+        c.protection.dt_limit_k = [f64::INFINITY, 0.5, 40.0][step % 3];
+        c.protection.release_ms = [200.0, 10.0, f64::NAN, 2000.0][step % 4];
         if step % 20 == 0 {
             for ch in &mut bank[preset] {
                 ch.reset(&c);
@@ -90,14 +103,25 @@ fn the_per_block_path_never_allocates() {
             assert!(io[..block].iter().all(|x| x.is_finite()));
         }
         meters.publish(bank[preset].iter().map(|c| c.meters()), 8.0, 0);
+        let reading = bank[preset]
+            .iter_mut()
+            .fold(ProtectionReading::default(), |r, c| {
+                r.worst(c.take_protection())
+            });
+        if c.protection.on {
+            protected = protected.max(1.0 - reading.gain_min);
+        }
+        hold.publish(&meters, reading, block, 48_000.0);
     }
     set_counting(false);
     assert_eq!(counts().0, 0, "allocations on the per-block path");
+    assert!(protected > 0.1, "the protection never acted: {protected}");
 }
 
 /// The audio-thread side of an engine swap: requests, hand-over, the 20 ms crossfade and the
-/// hand-back, across preset, enclosure and quality switches (with mode changes during fades),
-/// allocate and free nothing on the audio thread. The test thread plays the background
+/// hand-back, across preset, enclosure, quality, model-error and look-ahead switches with the
+/// protection on (with mode changes during fades), allocate and free nothing on the audio
+/// thread. The test thread plays the background
 /// thread between blocks, with counting off.
 #[test]
 fn engine_swaps_never_allocate_on_the_audio_thread() {
@@ -109,6 +133,11 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         coil_shift_m: 0.0,
         compensate: false,
         compensation: Strengths::all(),
+        // The protection runs in both sets (the look-ahead key changes its latency).
+        protection: ProtectionControls {
+            on: true,
+            ..ProtectionControls::default()
+        },
     };
     let mode = |k: usize| OutputMode {
         signal: if k % 4 == 3 {
@@ -127,6 +156,7 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         channels: 2,
         max_block: 256,
         mismatch_pct: 0.0,
+        lookahead_ms: ProtectSettings::default().lookahead_ms as f32,
     };
     slot.install(
         build_engine_set(key0, 1, c, mode(0)).unwrap(),
@@ -153,6 +183,10 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         },
         EngineKey {
             mismatch_pct: 5.0,
+            ..key0
+        },
+        EngineKey {
+            lookahead_ms: 25.0,
             ..key0
         },
     ];

@@ -7,8 +7,9 @@
 //! - offline: the slot builds the set itself and the swap starts at the change's sample.
 
 use std::sync::Arc;
+use voicecoil::engine::protect::ProtectSettings;
 use voicecoil::model::Strengths;
-use voicecoil_plugin::channel::{Controls, OutputMode};
+use voicecoil_plugin::channel::{Controls, OutputMode, ProtectionControls};
 use voicecoil_plugin::params::{EnclosureChoice, OutputSignal, Quality};
 use voicecoil_plugin::presets::PresetChoice;
 use voicecoil_plugin::swap::{
@@ -29,6 +30,7 @@ fn key(preset: PresetChoice) -> EngineKey {
         channels: 2,
         max_block: 512,
         mismatch_pct: 0.0,
+        lookahead_ms: ProtectSettings::default().lookahead_ms as f32,
     }
 }
 
@@ -39,6 +41,7 @@ fn controls() -> Controls {
         coil_shift_m: 0.0,
         compensate: false,
         compensation: Strengths::all(),
+        protection: ProtectionControls::default(),
     }
 }
 

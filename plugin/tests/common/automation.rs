@@ -30,7 +30,13 @@ impl Rng {
 }
 
 /// The parameters whose change rebuilds the engine set.
-pub const REBUILD_IDS: [&str; 4] = ["preset", "enclosure", "quality", "comp_mismatch"];
+pub const REBUILD_IDS: [&str; 5] = [
+    "preset",
+    "enclosure",
+    "quality",
+    "comp_mismatch",
+    "prot_lookahead_ms",
+];
 
 /// A random CLAP value for a parameter whose CLAP range is `0..=max` (continuous ones
 /// report 0..1, stepped ones their index range): the ends a quarter of the time, else uniform

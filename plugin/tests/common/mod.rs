@@ -14,7 +14,7 @@ pub mod signals;
 pub use bundle::bundle_path;
 
 /// The frozen parameter ids (see plugin/src/params.rs).
-pub const FROZEN_IDS: [&str; 35] = [
+pub const FROZEN_IDS: [&str; 40] = [
     "preset",
     "drive_v",
     "s_bl",
@@ -50,6 +50,11 @@ pub const FROZEN_IDS: [&str; 35] = [
     "c_creep",
     "c_le_i",
     "comp_mismatch",
+    "prot_on",
+    "prot_x_mm",
+    "prot_dt_k",
+    "prot_lookahead_ms",
+    "prot_release_ms",
 ];
 
 use clack_extensions::latency::PluginLatency;

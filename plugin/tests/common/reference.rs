@@ -2,8 +2,10 @@
 //! each parameter change applied through the Processor setters at the change's sample position
 //! (which is what sample-accurate automation means), and the plugin's documented output scale.
 
+use voicecoil::engine::compensate::Compensator;
+use voicecoil::engine::protect::{ProtectSettings, Protector};
 use voicecoil::engine::{Output, Processor};
-use voicecoil::model::Effect;
+use voicecoil::model::{Effect, Strengths};
 use voicecoil_plugin::nice_plug::prelude::Param;
 use voicecoil_plugin::params::{Quality, VoicecoilParams, PRESSURE_FULL_SCALE_PA};
 use voicecoil_plugin::presets::PresetChoice;
@@ -56,19 +58,45 @@ pub fn plain(params: &VoicecoilParams, id: &str, v: f64) -> f64 {
     f64::from(x)
 }
 
-/// The plugin's pressure output for one channel, raw (with the plugin's latency), for the
-/// default parameters plus `changes` (engine controls only: drive, strengths, shift).
-/// `input` delayed as the plugin delays its drive before the processor: by the compensation's
-/// latency, which is in the path whether the compensation is on or off.
-pub fn through_compensation_latency(input: &[f32], sample_rate_hz: f64) -> Vec<f32> {
+/// The protection's look-ahead (host samples) at the parameters' default `prot_lookahead_ms`,
+/// for Driver B (the look-ahead is in the path whether the protection is on or off).
+pub fn protection_latency(sample_rate_hz: f64) -> usize {
+    let speaker = PresetChoice::DriverB.speaker().unwrap();
+    let settings = ProtectSettings {
+        lookahead_ms: f64::from(VoicecoilParams::default().prot_lookahead_ms.value()),
+        ..ProtectSettings::default()
+    };
+    Protector::new(&speaker, Strengths::all(), sample_rate_hz, &settings)
+        .unwrap()
+        .latency_samples()
+}
+
+/// The compensation's latency (host samples) for Driver B at the default quality.
+pub fn compensation_latency(sample_rate_hz: f64) -> usize {
     let speaker = PresetChoice::DriverB.speaker().unwrap();
     let cfg = processor_config(sample_rate_hz, Quality::Auto);
-    let delay = voicecoil::engine::compensate::Compensator::latency_for(&speaker, &cfg);
+    Compensator::latency_for(&speaker, &cfg)
+}
+
+/// `input` delayed by `delay` samples (zeros first), the same length.
+pub fn delayed(input: &[f32], delay: usize) -> Vec<f32> {
     (0..input.len())
         .map(|n| if n >= delay { input[n - delay] } else { 0.0 })
         .collect()
 }
 
+/// `input` delayed as the plugin delays its drive before the processor: by the
+/// compensation's latency and the protection's look-ahead, which are in the path whether
+/// those stages are on or off.
+pub fn through_stages_latency(input: &[f32], sample_rate_hz: f64) -> Vec<f32> {
+    delayed(
+        input,
+        compensation_latency(sample_rate_hz) + protection_latency(sample_rate_hz),
+    )
+}
+
+/// The plugin's pressure output for one channel, raw (with the plugin's latency), for the
+/// default parameters plus `changes` (engine controls only: drive, strengths, shift).
 pub fn reference_pressure(
     preset: PresetChoice,
     sample_rate_hz: f64,
@@ -87,9 +115,9 @@ pub fn reference_pressure(
     }
     p.set_coil_shift_m(f64::from(params.shift_mm.value()) * 1e-3);
     p.snap_controls();
-    // The plugin's drive goes through the compensation's latency (a delay line while the
-    // compensation is off) before the processor; the controls change at the same samples.
-    let delayed = through_compensation_latency(input, sample_rate_hz);
+    // The plugin's drive goes through the compensation's and the protection's latency (delay
+    // lines while they are off) before the processor; the controls change at the same samples.
+    let delayed = through_stages_latency(input, sample_rate_hz);
     let input = &delayed[..];
     let mut sorted: Vec<&Change> = changes.iter().collect();
     sorted.sort_by_key(|c| c.time);
