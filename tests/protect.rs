@@ -1,15 +1,23 @@
-//! The model-based protection stage (issue 15, `engine::protect`): on both paper drivers,
-//! driven with pink noise 12 dB above the level at which they first pass their Xmax, the
-//! excursion of the speaker model fed with the protected drive stays within 2 % of the limit,
-//! and a thermal limit holds the coil's temperature rise; a drive inside the limits passes
-//! unchanged; the stage never allocates, is block-size invariant, survives NaN, and names the
-//! setting it refuses. The limits are checked on the engine's own excursion and temperature
-//! (the speaker the stage protects), not on the stage's prediction.
+//! The model-based protection stage (issue 15, `engine::protect`), judged where the limits
+//! are: on the engine's own excursion and coil temperature fed with the protected drive (the
+//! speaker the stage protects), not on the stage's prediction.
+//!
+//! On both paper drivers, on pink noise and on music-like bursts (crest factor over 12 dB),
+//! driven 12 dB above the level at which they first pass their limit, for 60 s: the peak
+//! excursion stays within 2 % of the limit; the RMS given away is within 1 dB of the offline
+//! oracle's (the largest gain of the same smoothness, found by search with the whole signal
+//! known); the gain's power above 20 Hz is 40 dB below its mean's. The textbook linear
+//! predictor with the same gain law passes the limit where the issue expects it to. A thermal
+//! limit holds the coil; a drive inside the limits passes unchanged; the stage never
+//! allocates, is block-size invariant, survives NaN, and names the setting it refuses.
 
 mod common;
 
-use voicecoil::engine::protect::{ProtectSettings, Protector, MAX_LOOKAHEAD_MS};
-use voicecoil::engine::{render_offline, ProcessorConfig};
+use voicecoil::analysis::protection::{
+    first_exceeding_level, gain_energy_above_db, outcome, protect_with_gains,
+};
+use voicecoil::engine::protect::oracle::oracle_gains;
+use voicecoil::engine::protect::{ModelPredictor, ProtectSettings, Protector, MAX_LOOKAHEAD_MS};
 use voicecoil::model::{Speaker, Strengths};
 use voicecoil::stimulus::Stimulus;
 
@@ -18,18 +26,23 @@ static ALLOC: common::counting::Counting = common::counting::Counting;
 
 const FS: f64 = 48_000.0;
 
-fn pink(rms_v: f64, seconds: f64) -> Vec<f32> {
-    Stimulus::parse(&format!("pink {rms_v}Vrms 20Hz..2kHz"))
+/// The oracle's knot spacing: 100 ms ramps, whose content is nearly all below 20 Hz.
+const ORACLE_HOP: usize = 4_800;
+
+fn signal(kind: &str, rms_v: f64, seconds: f64) -> Vec<f32> {
+    Stimulus::parse(&format!("{kind} {rms_v}Vrms 20Hz..2kHz"))
         .unwrap()
         .render(FS, (seconds * FS) as usize)
 }
 
+fn pink(rms_v: f64, seconds: f64) -> Vec<f32> {
+    signal("pink", rms_v, seconds)
+}
+
 /// (peak |x| (m), max temperature rise (K)) of the speaker model driven by `volts`.
 fn peaks(spk: &Speaker, volts: &[f32]) -> (f64, f64) {
-    let f = render_offline(spk, &ProcessorConfig::new(FS), Strengths::all(), volts).unwrap();
-    f.iter().fold((0.0f64, 0.0f64), |(x, t), f| {
-        (x.max(f.displacement.abs()), t.max(f.temperature_rise))
-    })
+    let o = outcome(spk, volts, volts, FS).unwrap();
+    (o.peak_m, o.rise_k)
 }
 
 fn protect(spk: &Speaker, settings: &str, volts: &[f32]) -> (Vec<f32>, Protector) {
@@ -40,68 +53,123 @@ fn protect(spk: &Speaker, settings: &str, volts: &[f32]) -> (Vec<f32>, Protector
     (out, p)
 }
 
-/// The pink-noise level (V rms) at which `spk` first passes `xmax_m` (bisection on 3 s).
-fn first_exceeding(spk: &Speaker, xmax_m: f64) -> f64 {
-    let (mut lo, mut hi) = (0.3f64, 30.0f64);
-    for _ in 0..10 {
-        let mid = (lo * hi).sqrt();
-        if peaks(spk, &pink(mid, 3.0)).0 > xmax_m {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
-}
-
-fn holds_the_excursion(preset: &str, xmax_mm: f64) {
+/// 60 s of `kind` 12 dB above the level at which `preset` first passes `x_mm`, protected:
+/// the limit, the loudness against the oracle, the gain's smoothness; and the linear
+/// predictor's peak / limit on the same drive.
+fn holds_60_s(preset: &str, kind: &str, x_mm: f64) -> f64 {
     let spk = common::preset(preset);
-    let xmax = xmax_mm * 1e-3;
-    let level = first_exceeding(&spk, xmax) * 4.0;
-    let drive = pink(level, 10.0);
-    let (bare, _) = peaks(&spk, &drive);
+    let x_limit = x_mm * 1e-3;
+    let seconds = 60.0;
+    let at = |v: f64| signal(kind, v, seconds);
+    let level = 4.0 * first_exceeding_level(&spk, FS, x_limit, at).unwrap();
+    let drive = at(level);
+    let bare = outcome(&spk, &drive, &drive, FS).unwrap();
     assert!(
-        bare > 1.5 * xmax,
-        "{preset}: unprotected only {:.2} mm",
-        bare * 1e3
+        bare.peak_m > 2.0 * x_limit,
+        "{preset} {kind}: unprotected only {:.2} mm",
+        bare.peak_m * 1e3
     );
-    let (out, stage) = protect(&spk, &format!("x={xmax_mm}mm"), &drive);
-    let (x, _) = peaks(&spk, &out);
+    let settings = ProtectSettings::parse(&format!("x={x_mm}mm")).unwrap();
+    let mut stage = Protector::new(&spk, Strengths::all(), FS, &settings).unwrap();
+    let (out, gains) = protect_with_gains(&mut stage, &drive);
+    let got = outcome(&spk, &drive, &out, FS).unwrap();
     assert!(
-        x <= 1.02 * xmax,
-        "{preset} at {level:.2} V rms: protected peak {:.3} mm, limit {xmax_mm} mm",
-        x * 1e3
+        got.peak_m <= 1.02 * x_limit,
+        "{preset} {kind} at {level:.2} V rms: protected peak {:.3} mm, limit {x_mm} mm",
+        got.peak_m * 1e3
     );
-    // It limits, it does not mute: the deepest reduction stays a dip.
+    let hf = gain_energy_above_db(&gains, FS, 20.0);
     assert!(
-        stage.min_gain() > 1e-4,
-        "{preset}: gain fell to {}",
-        stage.min_gain()
+        hf <= -40.0,
+        "{preset} {kind}: the gain's power above 20 Hz is {hf:.1} dB"
+    );
+
+    let predictor = ModelPredictor::new(&spk, Strengths::all(), FS);
+    let og = oracle_gains(&predictor, &drive, ORACLE_HOP, 1, x_limit, f64::INFINITY);
+    let oracle_drive: Vec<f32> = drive
+        .iter()
+        .zip(&og)
+        .map(|(u, g)| (f64::from(*u) * g) as f32)
+        .collect();
+    let oracle = outcome(&spk, &drive, &oracle_drive, FS).unwrap();
+    // The oracle is inside the limit too (on the engine, not only on its own predictor), or
+    // it would be no bound.
+    assert!(
+        oracle.peak_m <= 1.02 * x_limit,
+        "{preset} {kind}: oracle {:.3} mm",
+        oracle.peak_m * 1e3
+    );
+    assert!(
+        got.rms_loss_db <= oracle.rms_loss_db + 1.0,
+        "{preset} {kind}: the stage gives away {:.2} dB, the oracle {:.2} dB",
+        got.rms_loss_db,
+        oracle.rms_loss_db
+    );
+
+    let mut linear = Protector::linear(&spk, FS, &settings).unwrap();
+    let (lin_out, _) = protect_with_gains(&mut linear, &drive);
+    outcome(&spk, &drive, &lin_out, FS).unwrap().peak_m / x_limit
+}
+
+#[test]
+fn driver_a_pink_noise_12_db_over_for_60_s() {
+    // Driver A has no Xmax in the paper: 4 mm, a limit chosen here. The linear predictor
+    // misses the coil's DC drift above resonance (paper Figs. 13-14): it passes the limit.
+    let linear = holds_60_s("driver-a", "pink", 4.0);
+    assert!(
+        linear > 1.2,
+        "the linear predictor held Driver A at {linear:.3} of the limit"
     );
 }
 
 #[test]
-fn driver_a_pink_noise_12_db_over_stays_within_its_excursion_limit() {
-    // Driver A has no Xmax in the paper: 4 mm, a limit chosen here (its unprotected peak at
-    // this drive is three times that).
-    holds_the_excursion("driver-a", 4.0);
+fn driver_a_music_like_bursts_12_db_over_for_60_s() {
+    let linear = holds_60_s("driver-a", "bursts", 4.0);
+    assert!(
+        linear > 1.2,
+        "the linear predictor held Driver A at {linear:.3} of the limit"
+    );
 }
 
 #[test]
-fn driver_b_pink_noise_12_db_over_stays_within_its_xmax() {
-    holds_the_excursion("driver-b", 8.0);
+fn driver_b_pink_noise_12_db_over_for_60_s() {
+    // Driver B's soft side (its Kms(x) is asymmetric, its Bl(x) falls to half at Xmax): the
+    // linear predictor expects the stiff rest value and passes Xmax.
+    let linear = holds_60_s("driver-b", "pink", 8.0);
+    assert!(
+        linear > 1.2,
+        "the linear predictor held Driver B at {linear:.3} of Xmax"
+    );
 }
 
 #[test]
-fn a_thermal_limit_holds_the_coil_temperature() {
-    let spk = common::preset("driver-a");
-    let drive = pink(12.0, 20.0);
-    let (_, bare_rise) = peaks(&spk, &drive);
-    let limit = 0.5 * bare_rise;
-    assert!(limit > 5.0, "the coil heats only {bare_rise:.1} K");
-    let (out, _) = protect(&spk, &format!("x=50mm,dT={limit}K"), &drive);
-    let (_, rise) = peaks(&spk, &out);
+fn driver_b_music_like_bursts_12_db_over_for_60_s() {
+    let linear = holds_60_s("driver-b", "bursts", 8.0);
+    assert!(
+        linear > 1.2,
+        "the linear predictor held Driver B at {linear:.3} of Xmax"
+    );
+}
+
+#[test]
+fn a_thermal_limit_holds_the_coil_temperature_with_the_excursion_limit_for_60_s() {
+    // Driver B on pink noise 12 dB over Xmax, protected for excursion alone, heats its coil
+    // by some tens of K in a minute; a thermal limit at half that must hold as well.
+    let spk = common::preset("driver-b");
+    let drive = pink(13.0, 60.0);
+    let (x_only, _) = protect(&spk, "x=8mm", &drive);
+    let (_, rise_x_only) = peaks(&spk, &x_only);
+    let limit = 0.5 * rise_x_only;
+    assert!(limit > 5.0, "the coil heats only {rise_x_only:.1} K");
+    let (out, stage) = protect(&spk, &format!("x=8mm,dT={limit}K"), &drive);
+    let (x, rise) = peaks(&spk, &out);
     assert!(rise <= 1.02 * limit, "rise {rise:.2} K, limit {limit:.2} K");
+    assert!(x <= 1.02 * 8e-3, "peak {:.3} mm", x * 1e3);
+    assert!(
+        stage.temperature_ratio() > 0.5,
+        "the meter reads {}",
+        stage.temperature_ratio()
+    );
 }
 
 #[test]
@@ -110,10 +178,14 @@ fn a_drive_inside_the_limits_passes_unchanged_after_the_look_ahead() {
     let drive = Stimulus::parse("sine 70Hz 2V").unwrap().render(FS, 24_000);
     let (out, stage) = protect(&spk, "x=6mm", &drive);
     let l = stage.latency_samples();
-    assert_eq!(l, (0.010 * FS) as usize);
+    assert_eq!(
+        l,
+        (ProtectSettings::default().lookahead_ms * 1e-3 * FS) as usize
+    );
     assert!(out[..l].iter().all(|v| *v == 0.0));
     assert_eq!(out[l..], drive[..drive.len() - l]);
     assert_eq!(stage.min_gain(), 1.0);
+    assert!(stage.excursion_ratio() > 0.0 && stage.excursion_ratio() < 1.0);
 }
 
 #[test]
@@ -122,6 +194,7 @@ fn process_never_allocates_survives_nan_and_ignores_block_size() {
     let mut drive = pink(12.0, 1.0);
     drive[1000] = f32::NAN;
     let s = ProtectSettings::parse("x=8mm,dT=20K,lookahead=8ms").unwrap();
+
     let run = |block: usize| {
         let mut p = Protector::new(&spk, Strengths::all(), FS, &s).unwrap();
         let mut out = vec![0.0f32; drive.len()];
@@ -179,10 +252,14 @@ fn switched_off_it_only_delays_and_switched_on_again_it_limits() {
     let mut out = vec![0.0f32; drive.len()];
     p.set_enabled(false);
     p.process(&drive, &mut out);
-    // Off from the start: the crossfade (20 ms) runs while nothing is limited yet (the first
-    // 30 ms stay under the limit), then the drive only goes through the delay.
-    assert_eq!(out[l..], drive[..drive.len() - l]);
-    assert_eq!(p.min_gain(), 1.0);
+    // Off from the start: after the crossfade (20 ms) the drive only goes through the delay;
+    // during it, the drive is only ever lowered.
+    let fade = (0.020 * FS) as usize + 1;
+    assert_eq!(out[l + fade..], drive[fade..drive.len() - l]);
+    assert!(out[l..l + fade]
+        .iter()
+        .zip(&drive)
+        .all(|(o, d)| o.abs() <= d.abs()));
     p.set_enabled(true);
     p.process(&drive, &mut out);
     assert!(

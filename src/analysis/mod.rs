@@ -7,6 +7,7 @@
 
 pub mod iec;
 pub mod limits;
+pub mod protection;
 pub mod snap;
 pub mod spectrum;
 pub mod steady;

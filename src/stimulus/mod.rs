@@ -1,7 +1,9 @@
-//! Test signals in volts: sine, two-tone (paper eq. 6), band-limited pink noise, silence.
+//! Test signals in volts: sine, two-tone (paper eq. 6), band-limited pink noise, music-like
+//! bursts, silence.
 //!
 //! Text form (command line): `sine 70Hz 15V`, `two-tone 20Hz@8V 1kHz@4V`,
-//! `pink 3Vrms 20Hz..2kHz`, `silence`; amplitudes are peak volts unless written `Vrms`.
+//! `pink 3Vrms 20Hz..2kHz`, `bursts 3Vrms 20Hz..2kHz`, `silence`; amplitudes are peak volts
+//! unless written `Vrms`.
 //! A raised-cosine fade-in (default 50 ms, `fade 0ms` to disable) avoids a start transient.
 //!
 //! Pink noise longer than [`PINK_PERIOD`] samples is periodic: its first period repeats (as
@@ -34,6 +36,21 @@ pub enum Signal {
     },
     /// Pink noise (−3 dB/octave) band-limited to `[lo_hz, hi_hz]`, scaled to `rms_v`.
     Pink {
+        /// RMS voltage (V).
+        rms_v: f64,
+        /// Lower band edge (Hz).
+        lo_hz: f64,
+        /// Upper band edge (Hz).
+        hi_hz: f64,
+        /// Random seed.
+        seed: u64,
+    },
+    /// A music-like signal for limiters: at 120 beats per minute, a kick drum on most beats (a
+    /// tone falling from twice to once `max(45 Hz, lo_hz)` in 40 ms, decaying with 150 ms,
+    /// random level) and bursts of the band's pink noise on the off-beats (decaying with
+    /// 60–200 ms, random level) over a pink bed 20 dB down; scaled to `rms_v`. Its crest
+    /// factor is over 12 dB (pink noise: about 11 dB). Periodic like pink noise.
+    Bursts {
         /// RMS voltage (V).
         rms_v: f64,
         /// Lower band edge (Hz).
@@ -181,10 +198,10 @@ impl Stimulus {
                     u2_v,
                 }
             }
-            ("pink", [v, band]) => {
+            (kind @ ("pink" | "bursts"), [v, band]) => {
                 let (v, rms) = parse_volts(v)?;
                 if !rms {
-                    return Err(syntax("pink noise takes an RMS voltage, e.g. 3Vrms"));
+                    return Err(syntax(format!("{kind} takes an RMS voltage, e.g. 3Vrms")));
                 }
                 let (lo, hi) = band
                     .split_once("..")
@@ -193,18 +210,28 @@ impl Stimulus {
                 if lo_hz >= hi_hz {
                     return Err(syntax(format!("band `{band}` is empty")));
                 }
-                Signal::Pink {
-                    rms_v: v,
-                    lo_hz,
-                    hi_hz,
-                    seed: 1,
+                if kind == "pink" {
+                    Signal::Pink {
+                        rms_v: v,
+                        lo_hz,
+                        hi_hz,
+                        seed: 1,
+                    }
+                } else {
+                    Signal::Bursts {
+                        rms_v: v,
+                        lo_hz,
+                        hi_hz,
+                        seed: 1,
+                    }
                 }
             }
             ("silence", []) => Signal::Silence,
             _ => {
                 return Err(syntax(format!(
                     "cannot read stimulus `{text}`: use `sine 70Hz 15V`, \
-                     `two-tone 20Hz@8V 1kHz@4V`, `pink 3Vrms 20Hz..2kHz` or `silence`"
+                     `two-tone 20Hz@8V 1kHz@4V`, `pink 3Vrms 20Hz..2kHz`, `bursts 3Vrms 20Hz..2kHz` \
+                     or `silence`"
                 )))
             }
         };
@@ -243,7 +270,7 @@ impl Stimulus {
                 below("the second tone", *f2_hz)?;
                 u1_v + u2_v
             }
-            Signal::Pink { hi_hz, .. } => {
+            Signal::Pink { hi_hz, .. } | Signal::Bursts { hi_hz, .. } => {
                 below("the pink band's upper edge", *hi_hz)?;
                 0.0
             }
@@ -279,6 +306,18 @@ impl Stimulus {
                 *rms_v,
                 *seed,
             )),
+            Signal::Bursts {
+                rms_v,
+                lo_hz,
+                hi_hz,
+                seed,
+            } => Source::Period(bursts(
+                n.min(PINK_PERIOD),
+                sample_rate_hz,
+                (*lo_hz, *hi_hz),
+                *rms_v,
+                *seed,
+            )),
             _ => Source::Formula(self.clone()),
         };
         Samples {
@@ -304,7 +343,7 @@ impl Stimulus {
                 f2_hz,
                 u2_v,
             } => u1_v * (2.0 * PI * f1_hz * t).sin() + u2_v * (2.0 * PI * f2_hz * t).sin(),
-            Signal::Pink { .. } => return None,
+            Signal::Pink { .. } | Signal::Bursts { .. } => return None,
             Signal::Silence => 0.0,
         };
         let fade = self.fade_samples(sample_rate_hz);
@@ -421,6 +460,48 @@ fn pink(n: usize, fs: f64, lo: f64, hi: f64, rms_v: f64, seed: u64) -> Vec<f64> 
     out
 }
 
+/// The music-like bursts of [`Signal::Bursts`] (`n` samples).
+fn bursts(n: usize, fs: f64, (lo, hi): (f64, f64), rms_v: f64, seed: u64) -> Vec<f64> {
+    let noise = pink(n, fs, lo, hi, 1.0, seed);
+    let mut state = seed ^ 0x5EED_B0B5;
+    let beat = (0.5 * fs).round().max(1.0) as usize;
+    let kick_hz = lo.max(45.0);
+    let mut out = vec![0.0; n];
+    let mut start = 0;
+    while start < n {
+        let kick = if splitmix(&mut state) < 0.75 && 2.0 * kick_hz < hi {
+            0.6 + 0.4 * splitmix(&mut state)
+        } else {
+            0.0
+        };
+        let burst = 0.2 + 0.8 * splitmix(&mut state);
+        let decay_s = 0.06 + 0.14 * splitmix(&mut state);
+        let mut phase = 0.0;
+        for k in start..(start + beat).min(n) {
+            let t = (k - start) as f64 / fs;
+            // The kick: the tone falls from 2·f to f over 40 ms (its phase is integrated).
+            let f = kick_hz * (1.0 + (-t / 0.04).exp());
+            phase += 2.0 * PI * f / fs;
+            let attack = (t / 0.002).min(1.0);
+            let k_v = kick * attack * (-t / 0.15).exp() * phase.sin();
+            // The off-beat burst, a quarter of a beat after the beat.
+            let tb = t - 0.25 * beat as f64 / fs;
+            let b_env = if tb >= 0.0 {
+                burst * (tb / 0.002).min(1.0) * (-tb / decay_s).exp()
+            } else {
+                0.0
+            };
+            out[k] = 1.2 * k_v + (0.1 + 0.5 * b_env) * noise[k];
+        }
+        start += beat;
+    }
+    let r = (out.iter().map(|v| v * v).sum::<f64>() / n.max(1) as f64).sqrt();
+    if r > 0.0 {
+        out.iter_mut().for_each(|v| *v *= rms_v / r);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -465,5 +546,27 @@ mod tests {
         };
         let r = band(100.0, 200.0) / band(1000.0, 2000.0);
         assert!((r - 1.0).abs() < 0.1, "octave power ratio {r}");
+    }
+
+    #[test]
+    fn bursts_have_the_rms_a_crest_factor_over_12_db_and_a_beat() {
+        let x = Stimulus::parse("bursts 3Vrms 20Hz..2kHz fade 0ms")
+            .unwrap()
+            .render(48_000.0, 480_000);
+        let rms = (x.iter().map(|v| (*v as f64).powi(2)).sum::<f64>() / x.len() as f64).sqrt();
+        assert!((rms - 3.0).abs() < 1e-3, "rms {rms}");
+        let peak = x.iter().fold(0.0f64, |m, v| m.max(v.abs() as f64));
+        let crest_db = 20.0 * (peak / rms).log10();
+        assert!(crest_db >= 12.0, "crest factor {crest_db:.1} dB");
+        // The level comes in beats: the RMS of the first 50 ms of each beat is well above
+        // that of its last 100 ms (a stationary noise would give them equal).
+        let beat = 24_000;
+        let seg = |a: usize, b: usize| {
+            let v: Vec<f64> = (0..20)
+                .flat_map(|k| (k * beat + a..k * beat + b).map(|j| (x[j] as f64).powi(2)))
+                .collect();
+            (v.iter().sum::<f64>() / v.len() as f64).sqrt()
+        };
+        assert!(seg(0, 2400) > 3.0 * seg(19_200, 24_000));
     }
 }
