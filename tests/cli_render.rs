@@ -208,7 +208,8 @@ fn every_effects_option_lists_every_effect_key() {
 
 /// `render --protect` (issue 15): the bundle's excursion stays within the limit where the
 /// bare render passes it twofold, the bundle has the stimulus's length (the look-ahead is
-/// compensated: a quiet start lines up sample for sample), and a bad setting is named.
+/// compensated: the protected drive is the stimulus times a smooth gain, sample for sample),
+/// and a bad setting is named.
 #[test]
 fn render_protect_holds_the_limit_in_the_bundle_and_names_a_bad_setting() {
     let d = out_dir("render_protect");
@@ -234,7 +235,8 @@ fn render_protect_holds_the_limit_in_the_bundle_and_names_a_bad_setting() {
         "protected peak {}",
         peak_x(&prot)
     );
-    // The voltage lines up with the stimulus: before the first reduction they are equal.
+    // The voltage lines up with the stimulus: it is the stimulus times a gain within (0, 1]
+    // that moves by less than 0.002 a sample (one sample off, the ratio would jump).
     let v = |p: &Path| {
         Bundle::read(p)
             .unwrap()
@@ -243,7 +245,16 @@ fn render_protect_holds_the_limit_in_the_bundle_and_names_a_bad_setting() {
             .to_vec()
     };
     let (vb, vp) = (v(&bare), v(&prot));
-    assert_eq!(vb[..200], vp[..200]);
+    let gains: Vec<f64> = (0..4800)
+        .filter(|k| vb[*k].abs() > 1e-2)
+        .map(|k| vp[k] / vb[k])
+        .collect();
+    assert!(gains.len() > 1000);
+    assert!(
+        gains.iter().all(|g| *g > 0.0 && *g <= 1.0 + 1e-6),
+        "{gains:?}"
+    );
+    assert!(gains.windows(2).all(|w| (w[1] - w[0]).abs() < 2e-3));
     let mut bad = args.to_vec();
     bad.extend(["--protect", "x=4mm,lookahead=500ms"]);
     let o = render("presets/driver-a.toml", &bad, &d.join("bad.toml"));

@@ -299,6 +299,7 @@ impl ChannelEngine {
             ..ProtectSettings::default()
         };
         let mut protector = Protector::new(speaker, controls.strengths, fs, &protect)?;
+        protector.set_coil_shift_m(controls.coil_shift_m);
         protector.set_enabled(p.on);
         let prot_latency = protector.latency_samples().max(1);
         let samples = |ms: f64| (ms * 1e-3 * fs).round() as u32;
@@ -382,6 +383,7 @@ impl ChannelEngine {
         if c.coil_shift_m != self.applied.coil_shift_m {
             self.main.set_coil_shift_m(c.coil_shift_m);
             self.linear.set_coil_shift_m(c.coil_shift_m);
+            self.protector.set_coil_shift_m(c.coil_shift_m);
         }
         for e in Effect::ALL {
             if c.strengths.get(e) != self.applied.strengths.get(e) {

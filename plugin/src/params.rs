@@ -19,7 +19,7 @@
 //! | `prot_on` | the protection stage (docs/protection.md): the speaker's own model run ahead of the drive lowers a smooth gain so the predicted excursion and coil temperature rise stay inside the limits below; a 20 ms crossfade | bool |
 //! | `prot_x_mm` | the excursion limit; default the default driver's Xmax ([`default_x_limit_mm`]) | 0.5 … 30 mm |
 //! | `prot_dt_k` | the coil temperature rise limit; the top of the range is `off` (no thermal limit, the default) | 10 … 200 K, off |
-//! | `prot_lookahead_ms` | how far the protection looks ahead, its latency (default `ProtectSettings::default().lookahead_ms`); not automatable, rebuilds the engine like `quality` | 1 … 100 ms |
+//! | `prot_lookahead_ms` | how far the protection looks ahead, its latency (default 10 ms, `PROTECT_LOOKAHEAD_DEFAULT_MS`); not automatable, rebuilds the engine like `quality` | 1 … 200 ms |
 //! | `prot_release_ms` | the time constant with which the protection's gain returns to 1 (default `ProtectSettings::default().release_ms`) | 10 … 2000 ms |
 //!
 //! Values the host sends are clamped to the ranges (and the protection's by
@@ -47,6 +47,12 @@ pub const PROTECT_X_RANGE_MM: (f32, f32) = (0.5, 30.0);
 pub const PROTECT_DT_RANGE_K: (f32, f32) = (10.0, PROTECT_DT_OFF_K);
 /// The value of `prot_dt_k` that switches the thermal limit off (shown `off`).
 pub const PROTECT_DT_OFF_K: f32 = 200.0;
+/// Default of `prot_lookahead_ms` (ms): 10, not the library's 100
+/// (`ProtectSettings::default()`): the look-ahead is the plugin's latency whether the
+/// protection is on or off, so the default costs every user 10 ms, not 100. The limit holds
+/// at 10 ms as at 100; what a longer look-ahead buys is a smoother gain (docs/protection.md).
+pub const PROTECT_LOOKAHEAD_DEFAULT_MS: f32 = 10.0;
+
 /// Range of `prot_lookahead_ms` (ms).
 pub const PROTECT_LOOKAHEAD_RANGE_MS: (f32, f32) = (1.0, MAX_LOOKAHEAD_MS as f32);
 /// Range of `prot_release_ms` (ms).
@@ -423,8 +429,7 @@ impl Default for VoicecoilParams {
             prot_lookahead_ms: shown_with(
                 FloatParam::new(
                     "Look-ahead",
-                    (ProtectSettings::default().lookahead_ms as f32)
-                        .clamp(PROTECT_LOOKAHEAD_RANGE_MS.0, PROTECT_LOOKAHEAD_RANGE_MS.1),
+                    PROTECT_LOOKAHEAD_DEFAULT_MS,
                     FloatRange::Skewed {
                         min: PROTECT_LOOKAHEAD_RANGE_MS.0,
                         max: PROTECT_LOOKAHEAD_RANGE_MS.1,

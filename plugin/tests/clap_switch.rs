@@ -79,7 +79,7 @@ fn swap_frame(at_block: usize) -> usize {
 /// - the switch happened: after the preset switch the output is Driver A's (closer to its
 ///   render than to Driver B's by 10×, 0.4 s after);
 /// - the latency reported to the host follows: eco (`Factor(1)`) has one sample more, a
-///   longer look-ahead (10 → 25.75 ms) 756 samples more.
+///   longer look-ahead (10 → 50.75 ms) 1956 samples more.
 #[test]
 fn preset_enclosure_and_quality_switch_without_click() {
     require_bundle!();
@@ -92,7 +92,7 @@ fn preset_enclosure_and_quality_switch_without_click() {
         ("preset", 0.0),            // driver-a
         ("enclosure", 2.0),         // sealed
         ("quality", 4.0),           // eco
-        ("prot_lookahead_ms", 0.5), // 1 + 99 · 0.5² = 25.75 ms
+        ("prot_lookahead_ms", 0.5), // 1 + 199 · 0.5² = 50.75 ms
     ];
     let mut report = Vec::new();
     for (name, value) in cases {
@@ -142,7 +142,8 @@ fn preset_enclosure_and_quality_switch_without_click() {
             }
             "quality" => assert_eq!(lat1, lat0 + 1, "eco has one sample more latency"),
             "prot_lookahead_ms" => {
-                let longer = (25.75e-3 * FS).round() as u32;
+                // The stage's latency is two knot spacings (an even number of samples each).
+                let longer = 2 * voicecoil::engine::protect::hop_samples(50.75, FS) as u32;
                 let default = protection_latency(FS) as u32;
                 assert_eq!(lat1, lat0 + longer - default, "the look-ahead is latency");
             }

@@ -15,7 +15,6 @@ use std::sync::Arc;
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-use voicecoil::engine::protect::ProtectSettings;
 use voicecoil::model::{Effect, Strengths};
 use voicecoil_plugin::channel::ProtectionReading;
 use voicecoil_plugin::channel::{ChannelEngine, Controls, OutputMode, ProtectionControls};
@@ -156,7 +155,7 @@ fn engine_swaps_never_allocate_on_the_audio_thread() {
         channels: 2,
         max_block: 256,
         mismatch_pct: 0.0,
-        lookahead_ms: ProtectSettings::default().lookahead_ms as f32,
+        lookahead_ms: voicecoil_plugin::params::PROTECT_LOOKAHEAD_DEFAULT_MS,
     };
     slot.install(
         build_engine_set(key0, 1, c, mode(0)).unwrap(),

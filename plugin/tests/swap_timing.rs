@@ -7,7 +7,6 @@
 //! - offline: the slot builds the set itself and the swap starts at the change's sample.
 
 use std::sync::Arc;
-use voicecoil::engine::protect::ProtectSettings;
 use voicecoil::model::Strengths;
 use voicecoil_plugin::channel::{Controls, OutputMode, ProtectionControls};
 use voicecoil_plugin::params::{EnclosureChoice, OutputSignal, Quality};
@@ -30,7 +29,7 @@ fn key(preset: PresetChoice) -> EngineKey {
         channels: 2,
         max_block: 512,
         mismatch_pct: 0.0,
-        lookahead_ms: ProtectSettings::default().lookahead_ms as f32,
+        lookahead_ms: voicecoil_plugin::params::PROTECT_LOOKAHEAD_DEFAULT_MS,
     }
 }
 

@@ -63,8 +63,8 @@ pub struct RenderArgs {
     /// Leave out the propagation delay r/c from the pressure.
     #[arg(long)]
     pub no_propagation_delay: bool,
-    /// Model-based protection of the drive (experimental: the limit is validated at the
-    /// default 10 ms look-ahead): `x=6mm[,dT=100K,lookahead=10ms,release=200ms,margin=0.97]`
+    /// Model-based protection of the drive: the speaker's excursion held below `x`, its coil
+    /// temperature rise below `dT`: `x=6mm[,dT=100K,lookahead=100ms,release=300ms,margin=0.97]`
     /// (docs/protection.md); the look-ahead is compensated in the bundle.
     #[arg(long)]
     pub protect: Option<String>,

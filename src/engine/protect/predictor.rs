@@ -228,8 +228,8 @@ impl Predictor for ModelPredictor {
 
 /// The textbook linear excursion predictor: `Mms·ẍ = (Bl/Re)·u − (Rms + Bl²/Re)·ẋ − K·x`
 /// with the small-signal Bl(0), Kms(0) (plus a sealed box's air stiffness), Mms, Rms, Re;
-/// integrated exactly enough (RK4 with 4 substeps: the mechanical mode is far below the host
-/// rate). See the module docs.
+/// integrated by RK4 at the host rate (the mechanical mode is far below it). See the module
+/// docs.
 #[derive(Clone, Copy, Debug)]
 pub struct SecondOrderPredictor {
     /// Force per volt (N/V), damping (N·s/m), stiffness (N/m), 1/Mms (1/kg).
@@ -241,7 +241,7 @@ pub struct SecondOrderPredictor {
 }
 
 /// Substeps of [`SecondOrderPredictor`] per host sample.
-const LINEAR_SUBSTEPS: usize = 4;
+const LINEAR_SUBSTEPS: usize = 1;
 
 impl SecondOrderPredictor {
     /// The small-signal predictor of a validated `speaker` at `sample_rate_hz`.
