@@ -7,8 +7,9 @@
 //! excursion stays within 2 % of the limit; the RMS given away is within 1 dB of the offline
 //! oracle's (the largest gain of the same smoothness, found by search with the whole signal
 //! known); the gain's power above 20 Hz is 40 dB below its mean's. The textbook linear
-//! predictor with the same gain law passes the limit where the issue expects it to. A thermal
-//! limit holds the coil; a drive inside the limits passes unchanged; the stage never
+//! predictor with the same gain law passes the limit where the issue expects it to. On the
+//! same drives (where they heat the coil by more than a few K), a thermal limit at half the
+//! rise they give holds the coil with the excursion limit; a drive inside the limits passes unchanged; the stage never
 //! allocates, is block-size invariant, survives NaN, and names the setting it refuses.
 
 mod common;
@@ -151,25 +152,49 @@ fn driver_b_music_like_bursts_12_db_over_for_60_s() {
     );
 }
 
-#[test]
-fn a_thermal_limit_holds_the_coil_temperature_with_the_excursion_limit_for_60_s() {
-    // Driver B on pink noise 12 dB over Xmax, protected for excursion alone, heats its coil
-    // by some tens of K in a minute; a thermal limit at half that must hold as well.
-    let spk = common::preset("driver-b");
-    let drive = pink(13.0, 60.0);
-    let (x_only, _) = protect(&spk, "x=8mm", &drive);
+/// 60 s of `kind` at `v_rms` (the level the excursion runs find, 12 dB over the limit's: the
+/// input, so it is not searched again), protected for excursion alone, heats the coil by a few
+/// to tens of K; a thermal limit at half that rise must hold as well as the excursion limit,
+/// on the engine.
+fn thermal_holds_60_s(preset: &str, kind: &str, v_rms: f64, x_mm: f64) {
+    let spk = common::preset(preset);
+    let x_limit = x_mm * 1e-3;
+    let drive = signal(kind, v_rms, 60.0);
+    let (x_only, _) = protect(&spk, &format!("x={x_mm}mm"), &drive);
     let (_, rise_x_only) = peaks(&spk, &x_only);
     let limit = 0.5 * rise_x_only;
-    assert!(limit > 5.0, "the coil heats only {rise_x_only:.1} K");
-    let (out, stage) = protect(&spk, &format!("x=8mm,dT={limit}K"), &drive);
+    assert!(
+        limit > 2.0,
+        "{preset} {kind}: the coil heats only {rise_x_only:.1} K"
+    );
+    let (out, stage) = protect(&spk, &format!("x={x_mm}mm,dT={limit}K"), &drive);
     let (x, rise) = peaks(&spk, &out);
-    assert!(rise <= 1.02 * limit, "rise {rise:.2} K, limit {limit:.2} K");
-    assert!(x <= 1.02 * 8e-3, "peak {:.3} mm", x * 1e3);
+    assert!(
+        rise <= 1.02 * limit,
+        "{preset} {kind}: rise {rise:.2} K, limit {limit:.2} K"
+    );
+    assert!(
+        x <= 1.02 * x_limit,
+        "{preset} {kind}: peak {:.3} mm",
+        x * 1e3
+    );
     assert!(
         stage.temperature_ratio() > 0.5,
-        "the meter reads {}",
+        "{preset} {kind}: the meter reads {}",
         stage.temperature_ratio()
     );
+}
+
+#[test]
+fn a_thermal_limit_holds_the_coil_with_the_excursion_limit_on_driver_a_for_60_s() {
+    // (Not on the bursts: held at 4 mm, Driver A's coil heats by 2.7 K in their minute.)
+    thermal_holds_60_s("driver-a", "pink", 11.03, 4.0);
+}
+
+#[test]
+fn a_thermal_limit_holds_the_coil_with_the_excursion_limit_on_driver_b_for_60_s() {
+    thermal_holds_60_s("driver-b", "pink", 14.70, 8.0);
+    thermal_holds_60_s("driver-b", "bursts", 10.81, 8.0);
 }
 
 #[test]

@@ -258,8 +258,14 @@ pub struct EngineSlot {
     waiting: Option<Box<EngineSet>>,
     /// A set the retired queue had no room for; retried every block.
     unretired: Option<Box<EngineSet>>,
+    /// Samples into the swap, and its whole length: the new set's latency (it plays the old
+    /// set alone meanwhile: the new one starts from rest and its first `latency` outputs are
+    /// silence, so crossfading at once would dip the level for as long as the look-ahead)
+    /// plus the crossfade proper (`fade_base`).
     fade_pos: usize,
     fade_len: usize,
+    fade_delay: usize,
+    fade_base: usize,
     /// Input fade-in length of the new set (samples).
     start_len: usize,
     /// The key and generation last requested.
@@ -291,6 +297,8 @@ impl EngineSlot {
             unretired: None,
             fade_pos: 0,
             fade_len: 1,
+            fade_delay: 0,
+            fade_base: 1,
             start_len: 1,
             requested: None,
             requested_at: 0,
@@ -317,8 +325,9 @@ impl EngineSlot {
         self.waiting_samples = 0;
         self.late_swaps = 0;
         self.last_generation = self.last_generation.max(set.generation);
-        self.fade_len =
+        self.fade_base =
             ((SWAP_FADE_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
+        self.fade_len = self.fade_base;
         self.start_len =
             ((START_RAMP_MS * 1e-3 * f64::from(key.sample_rate_hz)).round() as usize).max(1);
         self.scratch = vec![vec![0.0; key.max_block.max(1)]; key.channels];
@@ -438,6 +447,8 @@ impl EngineSlot {
         if old_latency != Some(new.latency_samples) {
             events.latency_changed = Some(new.latency_samples);
         }
+        self.fade_delay = new.latency_samples as usize;
+        self.fade_len = self.fade_delay + self.fade_base;
         self.fading_out = self.current.replace(new);
         self.fade_pos = 0;
     }
@@ -601,8 +612,8 @@ impl EngineSlot {
                     cur.channels[k].apply(controls);
                     cur.channels[k].process(buf, gain, mode);
                     for (j, (y, y_old)) in buf.iter_mut().zip(old_buf.iter()).enumerate() {
-                        let w =
-                            raised_cosine((self.fade_pos + j + 1) as f64 / self.fade_len as f64);
+                        let into = (self.fade_pos + j + 1).saturating_sub(self.fade_delay);
+                        let w = raised_cosine(into as f64 / self.fade_base as f64);
                         *y = (w * f64::from(*y) + (1.0 - w) * f64::from(*y_old)) as f32;
                     }
                 }

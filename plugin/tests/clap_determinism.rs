@@ -176,9 +176,9 @@ fn realtime_renders_are_bit_identical_when_the_builder_is_in_time() {
 }
 
 /// Where a driver switch lands: the output equals the no-switch output up to exactly the
-/// documented sample and differs from it there: offline at the change's frame, in real time
-/// `SWAP_DELAY_MS` later (with the host pausing after the change, so the builder is in time),
-/// whatever the block size.
+/// documented sample and differs from it there: offline the new set's latency after the
+/// change's frame, in real time `SWAP_DELAY_MS` later still (with the host pausing after the
+/// change, so the builder is in time), whatever the block size.
 #[test]
 fn a_switch_lands_at_the_change_offline_and_swap_delay_later_in_real_time() {
     require_bundle!();
@@ -191,6 +191,9 @@ fn a_switch_lands_at_the_change_offline_and_swap_delay_later_in_real_time() {
         value: 0.0, // Driver A
     }];
     let delay = (SWAP_DELAY_MS * 1e-3 * FS).round() as usize;
+    // The old set plays alone for the new one's latency (it starts from rest), then fades.
+    let heard =
+        common::reference::plugin_latency(voicecoil_plugin::presets::PresetChoice::DriverA, FS);
     let run = |offline: bool, block: usize, changes: &[ParamChange]| {
         let blocks: Vec<_> = (0..n)
             .step_by(block)
@@ -205,7 +208,7 @@ fn a_switch_lands_at_the_change_offline_and_swap_delay_later_in_real_time() {
         let [a, _] = run_two(offline, &input, &blocks, changes, pause_after, pause);
         a
     };
-    for (offline, expect) in [(true, t), (false, t + delay)] {
+    for (offline, expect) in [(true, t + heard), (false, t + delay + heard)] {
         let mut firsts = Vec::new();
         for block in [256, 100] {
             let base = run(offline, block, &[]);

@@ -94,10 +94,10 @@ fn protection_meters_show_the_held_limit_and_the_gain_it_took() {
         peak_mm <= limit_mm,
         "the speaker's peak {peak_mm} mm passes the {limit_mm} mm limit"
     );
-    // ... while the meter, `Protector::excursion_ratio`, shows the newest prediction before
-    // the stage lowers the gains for it (measured 1.13 … 1.16 here).
+    // ... and so does the meter, `Protector::excursion_ratio`: the accepted prediction of the
+    // sample going out, held at the margin (0.97).
     assert!(
-        x_ratio > 0.8 && x_ratio <= 1.25,
+        x_ratio > 0.8 && x_ratio <= 0.975,
         "predicted excursion / limit {x_ratio}"
     );
     assert!(settled.iter().all(|m| m.2 == 0.0), "no thermal limit set");

@@ -71,7 +71,7 @@ fn swap_frame(at_block: usize) -> usize {
 
 /// Preset (Driver B → Driver A), enclosure (preset's baffle → sealed) and quality (auto →
 /// eco) switched while a 45 Hz, 8 V tone plays: the new engine is built in the background and
-/// crossfaded in over 20 ms.
+/// crossfaded in over 20 ms once its latency has passed (it starts from rest).
 /// - no click: the energy above 5 kHz in the 50 ms around the swap is at most 4× (+6 dB) the
 ///   larger of the plugin's own output 200 ms before and 400 ms after (plus 1e-9 of the
 ///   window's energy); a hard switch (Driver B's output, then Driver A's from rest) exceeds
@@ -102,6 +102,8 @@ fn preset_enclosure_and_quality_switch_without_click() {
             value,
         }];
         let (out, lat0, lat1) = run_switch(&input, at_block, &change);
+        // The old set plays alone for the new one's latency, then the crossfade runs.
+        let t_swap = t_swap + lat1 as usize;
         let e_switch = hf_energy(window(&out, t_swap));
         let e_before = hf_energy(window(&out, t_swap - 9_600));
         let e_after = hf_energy(window(&out, t_swap + 19_200));

@@ -5,6 +5,10 @@
 //!   `SWAP_DELAY_MS` after the change; delivered late, the swap starts at the first block after
 //!   delivery and is counted in `late_swaps`;
 //! - offline: the slot builds the set itself and the swap starts at the change's sample.
+//!
+//! A swap plays the old set alone for the new set's latency (the new one starts from rest: its
+//! first outputs are the silence in its delay lines), then crossfades: so the output first
+//! departs from the no-switch output that latency after the swap starts, and never dips.
 
 use std::sync::Arc;
 use voicecoil::model::Strengths;
@@ -124,6 +128,14 @@ fn delay() -> usize {
     (SWAP_DELAY_MS * 1e-3 * FS).round() as usize
 }
 
+/// The latency of the set swapped to (Driver A): how long after the swap starts the new set
+/// is heard.
+fn new_latency() -> usize {
+    build_engine_set(key(PresetChoice::DriverA), 1, controls(), MODE)
+        .unwrap()
+        .latency_samples as usize
+}
+
 #[test]
 fn realtime_swap_lands_swap_delay_after_the_change_whenever_the_set_arrives_in_time() {
     let timing = SwapTiming::new(false, FS);
@@ -136,7 +148,10 @@ fn realtime_swap_lands_swap_delay_after_the_change_whenever_the_set_arrives_in_t
     let (reference, late) = run(timing, 256, true, 0);
     assert_eq!(late, 0);
     let (base, _) = run(timing, 256, false, 0);
-    assert_eq!(first_difference(&reference, &base), Some(T + delay()));
+    assert_eq!(
+        first_difference(&reference, &base),
+        Some(T + delay() + new_latency())
+    );
     // Delivered later (but in time), with other block sizes: the same bits.
     for (block, deliver_at) in [(256, delay() / 2), (97, 0), (97, delay() - 97), (512, 1000)] {
         let (out, late) = run(timing, block, true, deliver_at);
@@ -148,7 +163,7 @@ fn realtime_swap_lands_swap_delay_after_the_change_whenever_the_set_arrives_in_t
         );
     }
     // After the crossfade the new driver plays: it differs from the old one.
-    let after = T + delay() + (SWAP_FADE_MS * 1e-3 * FS) as usize + 100;
+    let after = T + delay() + new_latency() + (SWAP_FADE_MS * 1e-3 * FS) as usize + 100;
     assert_ne!(reference[0][after..], base[0][after..]);
 }
 
@@ -161,7 +176,7 @@ fn a_late_realtime_set_swaps_at_the_first_block_after_delivery_and_is_counted() 
     assert_eq!(late, 1);
     let first = first_difference(&out, &base).expect("a swap");
     // The first block start at or after T + deliver_at (blocks restart at T).
-    let expect = T + deliver_at.div_ceil(256) * 256;
+    let expect = T + deliver_at.div_ceil(256) * 256 + new_latency();
     assert_eq!(first, expect);
 }
 
@@ -170,7 +185,7 @@ fn offline_swap_lands_at_the_change_whatever_the_block_size() {
     let (base, _) = run(SwapTiming::Offline, 256, false, 0);
     let (out, late) = run(SwapTiming::Offline, 256, true, usize::MAX);
     assert_eq!(late, 0);
-    assert_eq!(first_difference(&out, &base), Some(T));
+    assert_eq!(first_difference(&out, &base), Some(T + new_latency()));
     let (other, _) = run(SwapTiming::Offline, 61, true, usize::MAX);
     assert_eq!(
         first_difference(&other, &out),

@@ -78,6 +78,16 @@ pub fn compensation_latency(sample_rate_hz: f64) -> usize {
     Compensator::latency_for(&speaker, &cfg)
 }
 
+/// The plugin's whole latency (host samples) with `preset` at the default quality and
+/// look-ahead: the engine's, the compensation's and the protection's.
+pub fn plugin_latency(preset: PresetChoice, sample_rate_hz: f64) -> usize {
+    let speaker = preset.speaker().unwrap();
+    let cfg = processor_config(sample_rate_hz, Quality::Auto);
+    Processor::new(&speaker, &cfg).unwrap().latency_samples()
+        + Compensator::latency_for(&speaker, &cfg)
+        + protection_latency(sample_rate_hz)
+}
+
 /// `input` delayed by `delay` samples (zeros first), the same length.
 pub fn delayed(input: &[f32], delay: usize) -> Vec<f32> {
     (0..input.len())
