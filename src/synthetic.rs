@@ -352,8 +352,23 @@ pub fn perturbed(s: &Speaker) -> Speaker {
 /// A model of `s` that is wrong the way a fitted model is (issue 16's mismatch): every
 /// parameter — Re, Mms, Rms, Sd, each curve's level (Bl, Kms, Le, L2, R2, bf, Le(i)), the
 /// thermal resistances and capacitances — off by `fraction` with a seeded sign, and each
-/// curve's shape bent by the same fraction ([`bent`] scaled). `fraction = 0` returns `s`.
+/// curve's shape bent by the same fraction ([`bent`] scaled). Where that bend would make the
+/// model unphysical (Driver B's Bl(x), 16 % of its rest value at −12 mm, bent by 7.5 % goes
+/// below zero at ±16 mm), the bend (not the levels) is halved until the model is valid.
+/// `fraction = 0` returns `s`.
 pub fn mismatched(s: &Speaker, fraction: f64, seed: u64) -> Speaker {
+    let mut bend = fraction;
+    loop {
+        let m = mismatched_bent(s, fraction, bend, seed);
+        if m.validate().is_ok() || bend < 1e-6 {
+            return m;
+        }
+        bend *= 0.5;
+    }
+}
+
+/// [`mismatched`] with the curves' shapes bent by `bend`.
+fn mismatched_bent(s: &Speaker, fraction: f64, bend: f64, seed: u64) -> Speaker {
     let mut g = Gauss::new(seed);
     let mut sign = || if g.sample() >= 0.0 { 1.0 } else { -1.0 };
     let mut k = || 1.0 + fraction * sign();
@@ -377,9 +392,9 @@ pub fn mismatched(s: &Speaker, fraction: f64, seed: u64) -> Speaker {
                 } else {
                     -1.0
                 };
-        *c = bent_by(&c.scaled(level), seed + 100 + n as u64, fraction);
+        *c = bent_by(&c.scaled(level), seed + 100 + n as u64, bend);
     }
-    m.le_i = bent_by(&m.le_i, seed + 200, fraction);
+    m.le_i = bent_by(&m.le_i, seed + 200, bend);
     m
 }
 

@@ -285,3 +285,23 @@ fn bad_settings_name_the_field() {
         (0.5, 1.0, 0.0)
     );
 }
+
+/// The plugin's `comp_mismatch` goes to 10 %: every mismatched model must be a valid speaker
+/// (Driver B's Bl(x), 16 % of rest at −12 mm, bent by 7.5 % or more went below zero at
+/// ±16 mm and the plugin could not build it), with its levels still off by the fraction.
+#[test]
+fn a_mismatched_model_is_always_a_valid_speaker_with_its_levels_off() {
+    for preset in ["driver-a", "driver-b", "tweeter"] {
+        let s = common::preset(preset);
+        for pct in [2.5, 5.0, 7.5, 10.0] {
+            let m = voicecoil::synthetic::mismatched(&s, pct / 100.0, 7);
+            m.validate()
+                .unwrap_or_else(|e| panic!("{preset} at {pct} %: {e}"));
+            let ratio = m.re_ohm / s.re_ohm;
+            assert!(
+                (ratio - 1.0).abs() > 0.99 * pct / 100.0,
+                "{preset} at {pct} %: Re off by {ratio}"
+            );
+        }
+    }
+}
