@@ -8,17 +8,14 @@
 
 use std::time::Instant;
 use voicecoil::analysis::protection::{
-    first_exceeding_level, gain_energy_above_db, outcome, protect_with_gains, Outcome,
+    first_exceeding_level, gain_energy_above_db, oracle_outcome, outcome, protect_with_gains,
+    Outcome,
 };
-use voicecoil::engine::protect::oracle::oracle_gains;
-use voicecoil::engine::protect::{ModelPredictor, ProtectSettings, Protector};
+use voicecoil::engine::protect::{ProtectSettings, Protector};
 use voicecoil::model::{Speaker, Strengths};
 use voicecoil::stimulus::Stimulus;
 
 const FS: f64 = 48_000.0;
-
-/// The oracle's knot spacing: 100 ms ramps, whose content is nearly all below 20 Hz.
-const ORACLE_HOP: usize = 4_800;
 
 fn main() {
     let mut args = std::env::args().skip(1);
@@ -63,9 +60,8 @@ fn main() {
             stage.process(&drive, &mut timed);
             let stage_s = t.elapsed().as_secs_f64();
             eprintln!(
-                "{preset} {kind}: {:.2} runs per knot, {} substeps",
+                "{preset} {kind}: {:.2} predictor runs per knot",
                 stage.predictor_runs() as f64 / (drive.len() / stage.hop_samples()) as f64,
-                ModelPredictor::new(&spk, Strengths::all(), FS).substeps()
             );
             stage.reset();
             let (out, gains) = protect_with_gains(&mut stage, &drive);
@@ -73,15 +69,8 @@ fn main() {
             let hf = gain_energy_above_db(&gains, FS, 20.0);
             let dip = 20.0 * gains.iter().fold(1.0f64, |m, g| m.min(*g)).log10();
 
-            let predictor = ModelPredictor::new(&spk, Strengths::all(), FS);
-            let og = oracle_gains(&predictor, &drive, ORACLE_HOP, 1, x_limit, f64::INFINITY);
+            let (oracle, og) = oracle_outcome(&spk, &drive, FS, x_limit).unwrap();
             let ohf = gain_energy_above_db(&og, FS, 20.0);
-            let oracle_drive: Vec<f32> = drive
-                .iter()
-                .zip(&og)
-                .map(|(u, g)| (f64::from(*u) * g) as f32)
-                .collect();
-            let oracle = outcome(&spk, &drive, &oracle_drive, FS).unwrap();
 
             let linear = |x_set_m: f64| -> Outcome {
                 let s = ProtectSettings {

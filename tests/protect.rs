@@ -15,10 +15,9 @@
 mod common;
 
 use voicecoil::analysis::protection::{
-    first_exceeding_level, gain_energy_above_db, outcome, protect_with_gains,
+    first_exceeding_level, gain_energy_above_db, oracle_outcome, outcome, protect_with_gains,
 };
-use voicecoil::engine::protect::oracle::oracle_gains;
-use voicecoil::engine::protect::{ModelPredictor, ProtectSettings, Protector, MAX_LOOKAHEAD_MS};
+use voicecoil::engine::protect::{ProtectSettings, Protector, MAX_LOOKAHEAD_MS};
 use voicecoil::model::{Speaker, Strengths};
 use voicecoil::stimulus::Stimulus;
 
@@ -26,9 +25,6 @@ use voicecoil::stimulus::Stimulus;
 static ALLOC: common::counting::Counting = common::counting::Counting;
 
 const FS: f64 = 48_000.0;
-
-/// The oracle's knot spacing: 100 ms ramps, whose content is nearly all below 20 Hz.
-const ORACLE_HOP: usize = 4_800;
 
 fn signal(kind: &str, rms_v: f64, seconds: f64) -> Vec<f32> {
     Stimulus::parse(&format!("{kind} {rms_v}Vrms 20Hz..2kHz"))
@@ -85,14 +81,7 @@ fn holds_60_s(preset: &str, kind: &str, x_mm: f64) -> f64 {
         "{preset} {kind}: the gain's power above 20 Hz is {hf:.1} dB"
     );
 
-    let predictor = ModelPredictor::new(&spk, Strengths::all(), FS);
-    let og = oracle_gains(&predictor, &drive, ORACLE_HOP, 1, x_limit, f64::INFINITY);
-    let oracle_drive: Vec<f32> = drive
-        .iter()
-        .zip(&og)
-        .map(|(u, g)| (f64::from(*u) * g) as f32)
-        .collect();
-    let oracle = outcome(&spk, &drive, &oracle_drive, FS).unwrap();
+    let (oracle, _) = oracle_outcome(&spk, &drive, FS, x_limit).unwrap();
     // The oracle is inside the limit too (on the engine, not only on its own predictor), or
     // it would be no bound.
     assert!(

@@ -4,7 +4,8 @@
 //! the depth of its deepest dip, and how much of its gain moves faster than 20 Hz (a gain
 //! that pumps or chops adds distortion of its own).
 
-use crate::engine::protect::{Predictor, Protector};
+use crate::engine::protect::oracle::oracle_gains;
+use crate::engine::protect::{ModelPredictor, Predictor, Protector};
 use crate::engine::{render_offline, EngineError, ProcessorConfig};
 use crate::model::{Speaker, Strengths};
 use realfft::RealFftPlanner;
@@ -42,6 +43,30 @@ pub fn outcome(
         rise_k,
         rms_loss_db: 20.0 * (rms(reference) / rms(drive)).log10(),
     })
+}
+
+/// The knot spacing of the oracle a stage is judged against (ms): 100 ms ramps, whose
+/// content is nearly all below 20 Hz (docs/protection.md).
+pub const ORACLE_RAMP_MS: f64 = 100.0;
+
+/// The offline oracle for `drive` (V) on `speaker` ([`crate::engine::protect::oracle`]:
+/// every effect, excursion target `x_limit_m`, ramps of [`ORACLE_RAMP_MS`], one spacing
+/// held), measured like a stage's drive; and its gains.
+pub fn oracle_outcome(
+    speaker: &Speaker,
+    drive: &[f32],
+    sample_rate_hz: f64,
+    x_limit_m: f64,
+) -> Result<(Outcome, Vec<f64>), EngineError> {
+    let predictor = ModelPredictor::new(speaker, Strengths::all(), sample_rate_hz);
+    let hop = (ORACLE_RAMP_MS * 1e-3 * sample_rate_hz).round() as usize;
+    let gains = oracle_gains(&predictor, drive, hop, 1, x_limit_m, f64::INFINITY);
+    let gained: Vec<f32> = drive
+        .iter()
+        .zip(&gains)
+        .map(|(u, g)| (f64::from(*u) * g) as f32)
+        .collect();
+    Ok((outcome(speaker, drive, &gained, sample_rate_hz)?, gains))
 }
 
 /// RMS of a block (V).

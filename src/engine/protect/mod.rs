@@ -241,10 +241,9 @@ pub struct Protector<P: Predictor = ModelPredictor> {
     gain_out: f64,
     gain_min: f64,
     /// The predicted |x| of the sample last sent out (m); the predicted rise at the knot going
-    /// out and at the one before (K).
+    /// out (K).
     x_out_m: f64,
     rise_k: f64,
-    last_rise_k: f64,
     sample_rate_hz: f64,
     /// How much of the gain is applied (1 = protecting, 0 = bypassed, the drive only
     /// delayed), moving toward `mix_target` by `mix_step` per sample.
@@ -365,7 +364,6 @@ impl<P: Predictor> Protector<P> {
             gain_min: 1.0,
             x_out_m: 0.0,
             rise_k: 0.0,
-            last_rise_k: 0.0,
             sample_rate_hz,
             mix: 1.0,
             mix_target: 1.0,
@@ -523,7 +521,6 @@ impl<P: Predictor> Protector<P> {
         self.gain_out = 1.0;
         self.x_out_m = 0.0;
         self.rise_k = 0.0;
-        self.last_rise_k = 0.0;
     }
 
     /// Protects a block of drive (V): `out[k]` is the protected drive `latency_samples()`
@@ -658,7 +655,6 @@ impl<P: Predictor> Protector<P> {
 
     /// The thermal gain at the knot going out (see [`thermal`]).
     fn thermal_knot(&mut self) -> f64 {
-        self.last_rise_k = self.rise_k;
         self.rise_k = P::rise_k(&self.z_knot);
         let magnet = P::magnet_rise_k(&self.z_knot);
         // The mean square of the raised-cosine ramp that led here, from the last knot's gain.
