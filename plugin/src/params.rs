@@ -5,7 +5,7 @@
 //! |---|---|---|
 //! | `preset` | bundled driver ([`PresetChoice`]: `driver-a`, `driver-b`, `tweeter`) | enum |
 //! | `drive_v` | volts peak per digital full scale (engine-smoothed) | 0.1 … 100 V |
-//! | `s_bl` `s_kms` `s_le` `s_l2` `s_r2` `s_bf` `s_reluctance` `s_box` `s_doppler` `s_thermal` `s_creep` `s_le_i` | strength of each effect (engine-smoothed, so a toggle crossfades) | 0 … 1 |
+//! | `s_<key>` for every key of the effect catalogue ([`EffectParams`]): `s_bl` `s_kms` `s_le` `s_l2` `s_r2` `s_bf` `s_reluctance` `s_box` `s_doppler` `s_thermal` `s_creep` `s_le_i` | strength of each effect (engine-smoothed, so a toggle crossfades) | 0 … 1 |
 //! | `shift_mm` | coil rest-position shift, Bl(x) → Bl(x + shift), + = out (engine-smoothed) | −10 … 10 mm |
 //! | `signal` | output signal ([`OutputSignal`]: `pressure`, `displacement`, `current`) | enum |
 //! | `dist_only` | output the isolated distortion: signal − the same signal of the linear model | bool |
@@ -14,7 +14,7 @@
 //! | `quality` | oversampling ([`Quality`]: `auto`, `x4`, `x8`, `x16`, `eco`); switched while playing (new engine built off the audio thread, 20 ms crossfade) | enum |
 //! | `enclosure` | acoustic load ([`EnclosureChoice`]: `preset`, `infinite_baffle`, `sealed`, `vented`); switched while playing like `quality` | enum |
 //! | `comp_on` | nonlinear compensation of the drive (docs/compensation.md): the drive that makes the speaker move as its model with the compensated effects off would; a 20 ms crossfade | bool |
-//! | `c_bl` `c_kms` `c_le` `c_l2` `c_r2` `c_bf` `c_reluctance` `c_box` `c_doppler` `c_thermal` `c_creep` `c_le_i` | how much of each effect the compensation removes (smoothed 20 ms) | 0 … 1 |
+//! | `c_<key>`, the same way: `c_bl` `c_kms` `c_le` `c_l2` `c_r2` `c_bf` `c_reluctance` `c_box` `c_doppler` `c_thermal` `c_creep` `c_le_i` | how much of each effect the compensation removes (smoothed 20 ms) | 0 … 1 |
 //! | `comp_mismatch` | the compensator's model off by this much in every parameter and curve (`voicecoil::synthetic::mismatched`, seed 7), to hear what a wrong model leaves; rebuilds the engine like `quality` | 0 … 10 % |
 //! | `prot_on` | the protection stage (docs/protection.md): the speaker's own model run ahead of the drive lowers a smooth gain so the predicted excursion and coil temperature rise stay inside the limits below; a 20 ms crossfade | bool |
 //! | `prot_x_mm` | the excursion limit; default the default driver's Xmax ([`default_x_limit_mm`]) | 0.5 … 30 mm |
@@ -36,7 +36,7 @@ use crate::presets::PresetChoice;
 use nice_plug::prelude::*;
 use std::sync::Arc;
 use voicecoil::engine::protect::{ProtectSettings, MAX_LOOKAHEAD_MS};
-use voicecoil::model::Effect;
+use voicecoil::model::{Effect, EFFECT_COUNT};
 
 /// The driver a new instance plays.
 pub const DEFAULT_PRESET: PresetChoice = PresetChoice::DriverB;
@@ -206,30 +206,9 @@ pub struct VoicecoilParams {
     pub preset: EnumParam<PresetChoice>,
     #[id = "drive_v"]
     pub drive_v: FloatParam,
-    #[id = "s_bl"]
-    pub s_bl: FloatParam,
-    #[id = "s_kms"]
-    pub s_kms: FloatParam,
-    #[id = "s_le"]
-    pub s_le: FloatParam,
-    #[id = "s_l2"]
-    pub s_l2: FloatParam,
-    #[id = "s_r2"]
-    pub s_r2: FloatParam,
-    #[id = "s_bf"]
-    pub s_bf: FloatParam,
-    #[id = "s_reluctance"]
-    pub s_reluctance: FloatParam,
-    #[id = "s_box"]
-    pub s_box: FloatParam,
-    #[id = "s_doppler"]
-    pub s_doppler: FloatParam,
-    #[id = "s_thermal"]
-    pub s_thermal: FloatParam,
-    #[id = "s_creep"]
-    pub s_creep: FloatParam,
-    #[id = "s_le_i"]
-    pub s_le_i: FloatParam,
+    /// `s_<key>` for every effect of the catalogue, in its order.
+    #[nested]
+    pub strengths: EffectParams,
     #[id = "shift_mm"]
     pub shift_mm: FloatParam,
     #[id = "signal"]
@@ -246,30 +225,9 @@ pub struct VoicecoilParams {
     pub enclosure: EnumParam<EnclosureChoice>,
     #[id = "comp_on"]
     pub comp_on: BoolParam,
-    #[id = "c_bl"]
-    pub c_bl: FloatParam,
-    #[id = "c_kms"]
-    pub c_kms: FloatParam,
-    #[id = "c_le"]
-    pub c_le: FloatParam,
-    #[id = "c_l2"]
-    pub c_l2: FloatParam,
-    #[id = "c_r2"]
-    pub c_r2: FloatParam,
-    #[id = "c_bf"]
-    pub c_bf: FloatParam,
-    #[id = "c_reluctance"]
-    pub c_reluctance: FloatParam,
-    #[id = "c_box"]
-    pub c_box: FloatParam,
-    #[id = "c_doppler"]
-    pub c_doppler: FloatParam,
-    #[id = "c_thermal"]
-    pub c_thermal: FloatParam,
-    #[id = "c_creep"]
-    pub c_creep: FloatParam,
-    #[id = "c_le_i"]
-    pub c_le_i: FloatParam,
+    /// `c_<key>` for every effect of the catalogue, in its order.
+    #[nested]
+    pub compensations: EffectParams,
     #[id = "comp_mismatch"]
     pub comp_mismatch_pct: FloatParam,
     #[id = "prot_on"]
@@ -311,19 +269,76 @@ fn temperature_limit() -> FloatParam {
         }))
 }
 
-fn strength(effect: Effect) -> FloatParam {
-    unit_param(effect.label().to_string())
+/// What a family of per-effect parameters is: the id prefix (`s_`, `c_`: frozen) and the
+/// display name of an effect's parameter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct EffectFamily {
+    /// Prepended to [`Effect::key`] to make the frozen string id.
+    pub id_prefix: &'static str,
+    /// Prepended to [`Effect::label`] to make the display name.
+    pub name_prefix: &'static str,
 }
 
-fn compensation(effect: Effect) -> FloatParam {
-    unit_param(format!("Compensate {}", effect.label()))
+impl EffectFamily {
+    /// The frozen string id of `effect`'s parameter in this family.
+    pub fn id(self, effect: Effect) -> String {
+        format!("{}{}", self.id_prefix, effect.key())
+    }
 }
 
-fn unit_param(name: String) -> FloatParam {
-    shown_with(
-        FloatParam::new(name, 1.0, FloatRange::Linear { min: 0.0, max: 1.0 }),
-        2,
-    )
+/// One 0 … 1 parameter per effect of the catalogue (`voicecoil::model::Effect::ALL`, in its
+/// order), its ids and names made from the catalogue's keys and labels: a new effect in the
+/// catalogue is a new parameter here without a line of this file. Nested into
+/// [`VoicecoilParams`] with a plain `#[nested]`, so the ids are the family's own (no
+/// prefix, no group) and keep their place in the host's list.
+pub struct EffectParams {
+    family: EffectFamily,
+    params: [FloatParam; EFFECT_COUNT],
+}
+
+impl EffectParams {
+    /// The effect strengths, `s_<key>`, named by the effect's label.
+    pub const STRENGTH: EffectFamily = EffectFamily {
+        id_prefix: "s_",
+        name_prefix: "",
+    };
+    /// How much of each effect the compensation removes, `c_<key>`.
+    pub const COMPENSATION: EffectFamily = EffectFamily {
+        id_prefix: "c_",
+        name_prefix: "Compensate ",
+    };
+
+    /// Every effect's parameter of `family`, default 1. Allocates (main thread).
+    pub fn new(family: EffectFamily) -> EffectParams {
+        EffectParams {
+            family,
+            params: Effect::ALL.map(|e| {
+                let name = format!("{}{}", family.name_prefix, e.label());
+                shown_with(
+                    FloatParam::new(name, 1.0, FloatRange::Linear { min: 0.0, max: 1.0 }),
+                    2,
+                )
+            }),
+        }
+    }
+
+    /// `effect`'s parameter.
+    pub fn get(&self, effect: Effect) -> &FloatParam {
+        &self.params[effect.index()]
+    }
+}
+
+// SAFETY: every pointer points into `self.params`, which lives as long as `self` (the
+// parameters live in the plugin's `Arc<VoicecoilParams>`, which the wrapper holds while it
+// uses the pointers), and each id is unique: the catalogue's keys are unique
+// (`tests/effect_registry.rs`) and the family's prefix is fixed.
+unsafe impl Params for EffectParams {
+    fn param_map(&self) -> Vec<(String, ParamPtr, String)> {
+        Effect::ALL
+            .iter()
+            .map(|&e| (self.family.id(e), self.get(e).as_ptr(), String::new()))
+            .collect()
+    }
 }
 
 impl Default for VoicecoilParams {
@@ -343,18 +358,7 @@ impl Default for VoicecoilParams {
                 2,
             )
             .with_unit(" V"),
-            s_bl: strength(Effect::Bl),
-            s_kms: strength(Effect::Kms),
-            s_le: strength(Effect::Le),
-            s_l2: strength(Effect::L2),
-            s_r2: strength(Effect::R2),
-            s_bf: strength(Effect::FluxModulation),
-            s_reluctance: strength(Effect::Reluctance),
-            s_box: strength(Effect::BoxCompression),
-            s_doppler: strength(Effect::Doppler),
-            s_thermal: strength(Effect::Heating),
-            s_creep: strength(Effect::Creep),
-            s_le_i: strength(Effect::LeCurrent),
+            strengths: EffectParams::new(EffectParams::STRENGTH),
             shift_mm: shown_with(
                 FloatParam::new(
                     "Coil shift",
@@ -386,18 +390,7 @@ impl Default for VoicecoilParams {
             quality: EnumParam::new("Oversampling", Quality::Auto).non_automatable(),
             enclosure: EnumParam::new("Enclosure", EnclosureChoice::Preset).non_automatable(),
             comp_on: BoolParam::new("Compensation", false),
-            c_bl: compensation(Effect::Bl),
-            c_kms: compensation(Effect::Kms),
-            c_le: compensation(Effect::Le),
-            c_l2: compensation(Effect::L2),
-            c_r2: compensation(Effect::R2),
-            c_bf: compensation(Effect::FluxModulation),
-            c_reluctance: compensation(Effect::Reluctance),
-            c_box: compensation(Effect::BoxCompression),
-            c_doppler: compensation(Effect::Doppler),
-            c_thermal: compensation(Effect::Heating),
-            c_creep: compensation(Effect::Creep),
-            c_le_i: compensation(Effect::LeCurrent),
+            compensations: EffectParams::new(EffectParams::COMPENSATION),
             comp_mismatch_pct: shown_with(
                 FloatParam::new(
                     "Compensator model error",
@@ -461,47 +454,21 @@ impl Default for VoicecoilParams {
 impl VoicecoilParams {
     /// The strength parameter of `effect`.
     pub fn strength(&self, effect: Effect) -> &FloatParam {
-        match effect {
-            Effect::Bl => &self.s_bl,
-            Effect::Kms => &self.s_kms,
-            Effect::Le => &self.s_le,
-            Effect::L2 => &self.s_l2,
-            Effect::R2 => &self.s_r2,
-            Effect::FluxModulation => &self.s_bf,
-            Effect::Reluctance => &self.s_reluctance,
-            Effect::BoxCompression => &self.s_box,
-            Effect::Doppler => &self.s_doppler,
-            Effect::Heating => &self.s_thermal,
-            Effect::Creep => &self.s_creep,
-            Effect::LeCurrent => &self.s_le_i,
-        }
+        self.strengths.get(effect)
     }
 
     /// How much of `effect` the compensation removes.
     pub fn compensation(&self, effect: Effect) -> &FloatParam {
-        match effect {
-            Effect::Bl => &self.c_bl,
-            Effect::Kms => &self.c_kms,
-            Effect::Le => &self.c_le,
-            Effect::L2 => &self.c_l2,
-            Effect::R2 => &self.c_r2,
-            Effect::FluxModulation => &self.c_bf,
-            Effect::Reluctance => &self.c_reluctance,
-            Effect::BoxCompression => &self.c_box,
-            Effect::Doppler => &self.c_doppler,
-            Effect::Heating => &self.c_thermal,
-            Effect::Creep => &self.c_creep,
-            Effect::LeCurrent => &self.c_le_i,
-        }
+        self.compensations.get(effect)
     }
 
     /// The frozen string id of `effect`'s compensation parameter: `c_` + the effect key.
     pub fn compensation_id(effect: Effect) -> String {
-        format!("c_{}", effect.key())
+        EffectParams::COMPENSATION.id(effect)
     }
 
     /// The frozen string id of `effect`'s strength parameter: `s_` + the effect key.
     pub fn strength_id(effect: Effect) -> String {
-        format!("s_{}", effect.key())
+        EffectParams::STRENGTH.id(effect)
     }
 }

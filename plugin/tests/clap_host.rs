@@ -35,6 +35,14 @@ fn parameters_have_the_frozen_ids() {
     require_bundle!();
     let host = Host::load();
     assert_eq!(host.params.len(), FROZEN_IDS.len(), "{:?}", host.params);
+    // In the frozen order too: the per-effect parameters are generated from the catalogue
+    // (`EffectParams`), and a host's generic editor lists them where they always were.
+    let order: Vec<u32> = host.params.iter().map(|p| p.id).collect();
+    let frozen: Vec<u32> = FROZEN_IDS.iter().map(|id| clap_param_id(id)).collect();
+    assert_eq!(
+        order, frozen,
+        "the host sees the parameters in another order"
+    );
     for id in FROZEN_IDS {
         let p = host.param(clap_param_id(id));
         assert!(p.max > p.min, "{id}: range {}..{}", p.min, p.max);
