@@ -39,7 +39,7 @@ enum Command {
     SmallSignal(cli::small_signal::SmallSignalArgs),
     /// Play a stimulus or a WAV through a preset live on an audio device (feature `live`).
     #[cfg(feature = "live")]
-    Play(voicecoil::live::PlayArgs),
+    Play(cli::play::PlayArgs),
 }
 
 fn main() {
@@ -56,7 +56,7 @@ fn main() {
         Command::Demo(a) => cli::demo::run(a),
         Command::SmallSignal(a) => cli::small_signal::run(a),
         #[cfg(feature = "live")]
-        Command::Play(a) => voicecoil::live::run(a),
+        Command::Play(a) => cli::play::run(a),
     };
     if let Err(e) = result {
         eprintln!("error: {e}");

@@ -10,6 +10,8 @@ pub mod render;
 
 pub mod amplitude;
 pub mod limits;
+#[cfg(feature = "live")]
+pub mod play;
 pub mod report;
 pub mod sizes;
 pub mod small_signal;
