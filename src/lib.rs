@@ -1,7 +1,7 @@
 //! voicecoil — the large-signal loudspeaker model of W. Klippel,
 //! "Prediction of Speaker Performance at High Amplitudes", integrated in real time.
 //!
-//! The flow (see `../shared/spec/architecture.md`):
+//! The flow (see `docs/architecture.md`):
 //! preset → [`model::Speaker`] → [`engine::Processor`] → samples → render / analysis / plugin.
 
 pub mod analysis;

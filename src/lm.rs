@@ -52,17 +52,17 @@ impl<F: Fn(&[f64]) -> Option<Vec<f64>> + Sync> Residuals for F {
 
 /// Options of the optimiser.
 #[derive(Clone, Copy, Debug)]
-pub struct LmOptions {
+pub(crate) struct LmOptions {
     /// Most residual evaluations (excluding Jacobian columns) before stopping.
-    pub max_evaluations: usize,
+    pub(crate) max_evaluations: usize,
     /// Forward-difference step in normalised parameter units.
-    pub fd_step: f64,
+    pub(crate) fd_step: f64,
     /// Relative tolerance on the cost and the step (MINPACK ftol/xtol).
-    pub tol: f64,
+    pub(crate) tol: f64,
     /// Initial trust-region radius in scaled parameter units (MINPACK `factor`,
     /// default 100 there; 1 here: normalised parameters are order 1 and a
     /// far first step can make the simulated driver diverge).
-    pub stepbound: f64,
+    pub(crate) stepbound: f64,
 }
 
 impl Default for LmOptions {
@@ -91,26 +91,26 @@ pub struct Progress {
 
 /// The outcome of a minimisation.
 #[derive(Clone, Debug)]
-pub struct LmOutcome {
+pub(crate) struct LmOutcome {
     /// Parameters at the optimum (normalised).
-    pub params: Vec<f64>,
+    pub(crate) params: Vec<f64>,
     /// Standard errors of the parameters (normalised units); NaN when not determined.
-    pub std_errors: Vec<f64>,
+    pub(crate) std_errors: Vec<f64>,
     /// Cost `½Σr²` at the start.
-    pub cost_start: f64,
+    pub(crate) cost_start: f64,
     /// Cost at the optimum.
-    pub cost_end: f64,
+    pub(crate) cost_end: f64,
     /// Residual evaluations (without Jacobian columns).
-    pub evaluations: usize,
+    pub(crate) evaluations: usize,
     /// Jacobian evaluations.
-    pub jacobians: usize,
+    pub(crate) jacobians: usize,
     /// Why it stopped (MINPACK wording).
-    pub termination: String,
+    pub(crate) termination: String,
     /// True when the optimiser reports success.
-    pub converged: bool,
+    pub(crate) converged: bool,
     /// True when MINPACK's own convergence tests stopped it (not a Jacobian or evaluation
     /// budget): fitting on from here changes the cost by less than the tolerance.
-    pub settled: bool,
+    pub(crate) settled: bool,
 }
 
 struct Problem<'a, R: Residuals> {
@@ -189,7 +189,7 @@ impl<R: Residuals> LeastSquaresProblem<f64, Dyn, Dyn> for Problem<'_, R> {
 }
 
 /// Forward-difference Jacobian, columns in parallel. `None` if a column's simulation fails.
-pub fn jacobian_fd<R: Residuals>(
+pub(crate) fn jacobian_fd<R: Residuals>(
     target: &R,
     p: &[f64],
     base: &[f64],
@@ -226,7 +226,7 @@ pub fn jacobian_fd<R: Residuals>(
 }
 
 /// Standard errors `sqrt(diag(σ²(JᵀJ)⁻¹))`, `σ² = Σr²/(m − n)`.
-pub fn std_errors(jac: &DMatrix<f64>, residuals: &[f64]) -> Vec<f64> {
+pub(crate) fn std_errors(jac: &DMatrix<f64>, residuals: &[f64]) -> Vec<f64> {
     let (m, n) = jac.shape();
     let dof = m.saturating_sub(n).max(1) as f64;
     let sigma2 = residuals.iter().map(|r| r * r).sum::<f64>() / dof;
@@ -240,7 +240,7 @@ pub fn std_errors(jac: &DMatrix<f64>, residuals: &[f64]) -> Vec<f64> {
 }
 
 /// Minimise `½Σr(p)²` from `p0`. `progress` is called after every residual evaluation.
-pub fn minimize<R: Residuals>(
+pub(crate) fn minimize<R: Residuals>(
     target: &R,
     p0: &[f64],
     opts: &LmOptions,
@@ -251,7 +251,7 @@ pub fn minimize<R: Residuals>(
 
 /// [`minimize`] with at most `max_jacobians` Jacobians (a polish from a good
 /// start: e.g. 1); `None`: no limit beyond `opts.max_evaluations`.
-pub fn minimize_with_budget<R: Residuals>(
+pub(crate) fn minimize_with_budget<R: Residuals>(
     target: &R,
     p0: &[f64],
     opts: &LmOptions,

@@ -3,8 +3,9 @@
 //! low-pass, a current-shunt gain error). Used by the tests and `demo`.
 
 use crate::compare::fft;
+use crate::engine::Output;
 use crate::engine::{render_offline, EngineError, Oversampling, ProcessorConfig};
-use crate::measurement::recording::{Channel, Recording};
+use crate::measurement::recording::Recording;
 use crate::model::{Speaker, Strengths};
 use realfft::num_complex::Complex64;
 
@@ -67,7 +68,7 @@ impl Gauss {
 }
 
 /// Pink noise (−3 dB/octave) band-limited to `[f_lo, f_hi]` Hz, RMS 1.
-pub fn pink_noise(
+pub(crate) fn pink_noise(
     n: usize,
     sample_rate_hz: f64,
     f_lo_hz: f64,
@@ -170,16 +171,16 @@ pub fn stimulus(parts: &[Part], sample_rate_hz: f64, pink_hi_hz: f64, seed: u64)
 #[derive(Clone, Copy, Debug)]
 pub struct Imperfections {
     /// Noise on current re its RMS, dB (e.g. −70).
-    pub current_noise_db: f64,
+    pub(crate) current_noise_db: f64,
     /// Noise on displacement and velocity re their RMS, dB.
-    pub displacement_noise_db: f64,
+    pub(crate) displacement_noise_db: f64,
     /// Noise on pressure re its RMS, dB.
-    pub pressure_noise_db: f64,
+    pub(crate) pressure_noise_db: f64,
     /// Band limit of the displacement sensor, Hz (0: none): a second-order Butterworth run
     /// forward and backward (zero phase, like a linear-phase laser filter).
-    pub displacement_lowpass_hz: f64,
+    pub(crate) displacement_lowpass_hz: f64,
     /// Gain of the current sensor (1.005 = +0.5 %).
-    pub current_gain: f64,
+    pub(crate) current_gain: f64,
 }
 
 impl Default for Imperfections {
@@ -210,7 +211,7 @@ impl Imperfections {
 }
 
 /// Second-order Butterworth low-pass (bilinear transform), applied forward.
-pub fn lowpass2(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
+pub(crate) fn lowpass2(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
     let k = (std::f64::consts::PI * fc_hz / sample_rate_hz).tan();
     let q = std::f64::consts::FRAC_1_SQRT_2;
     let norm = 1.0 / (1.0 + k / q + k * k);
@@ -231,7 +232,7 @@ pub fn lowpass2(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
 
 /// [`lowpass2`] forward, then backward: zero phase (a laser's linear-phase band limit, as
 /// the independent solver's recordings have it, without its constant latency).
-pub fn lowpass2_zero_phase(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
+pub(crate) fn lowpass2_zero_phase(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f64> {
     let mut y = lowpass2(x, fc_hz, sample_rate_hz);
     y.reverse();
     let mut y = lowpass2(&y, fc_hz, sample_rate_hz);
@@ -242,12 +243,12 @@ pub fn lowpass2_zero_phase(x: &[f64], fc_hz: f64, sample_rate_hz: f64) -> Vec<f6
 /// The engine configuration of the synthetic measurements: 4× oversampling
 /// at least (more accurate than the fitter's automatic choice is not needed:
 /// both use the same engine, so the test is about identification).
-pub fn truth_config(sample_rate_hz: f64) -> ProcessorConfig {
+pub(crate) fn truth_config(sample_rate_hz: f64) -> ProcessorConfig {
     crate::engine::ProcessorConfig::for_measurement(sample_rate_hz, Oversampling::Auto)
 }
 
 /// Alters a clean channel before the imperfections (an effect outside the catalogue).
-pub type PostFn<'a> = &'a dyn Fn(Channel, &mut Vec<f64>);
+pub type PostFn<'a> = &'a dyn Fn(Output, &mut Vec<f64>);
 
 /// Render `truth` with `volts` and add `imp`; `channels` selects what the
 /// "lab" recorded. `post` may alter the clean signals before the
@@ -258,7 +259,7 @@ pub fn measure(
     strengths: Strengths,
     volts: &[f64],
     sample_rate_hz: f64,
-    channels: &[Channel],
+    channels: &[Output],
     imp: &Imperfections,
     seed: u64,
     post: Option<PostFn<'_>>,
@@ -273,14 +274,14 @@ pub fn measure(
             p(c, &mut d);
         }
         let noise_db = match c {
-            Channel::Current => imp.current_noise_db,
-            Channel::Displacement | Channel::Velocity => imp.displacement_noise_db,
-            Channel::Pressure => imp.pressure_noise_db,
+            Output::Current => imp.current_noise_db,
+            Output::Displacement | Output::Velocity => imp.displacement_noise_db,
+            Output::Pressure => imp.pressure_noise_db,
         };
-        if c == Channel::Displacement && imp.displacement_lowpass_hz > 0.0 {
+        if c == Output::Displacement && imp.displacement_lowpass_hz > 0.0 {
             d = lowpass2_zero_phase(&d, imp.displacement_lowpass_hz, sample_rate_hz);
         }
-        if c == Channel::Current {
+        if c == Output::Current {
             d.iter_mut().for_each(|v| *v *= imp.current_gain);
         }
         if noise_db.is_finite() {
@@ -402,7 +403,7 @@ fn mismatched_bent(s: &Speaker, fraction: f64, bend: f64, seed: u64) -> Speaker 
 /// coefficient above the constant (each table value but the one at rest) multiplied by
 /// `1 + 0.04·g`, `g` an independent seeded Gaussian draw clipped to ±1.5. Zero coefficients
 /// stay zero (the prior keeps its family); a constant stays constant.
-pub fn bent(c: &crate::model::Curve, seed: u64) -> crate::model::Curve {
+pub(crate) fn bent(c: &crate::model::Curve, seed: u64) -> crate::model::Curve {
     bent_by(c, seed, 0.04)
 }
 
@@ -457,7 +458,7 @@ pub fn standard_recording(
         strengths,
         &volts,
         fs,
-        &[Channel::Current, Channel::Displacement],
+        &[Output::Current, Output::Displacement],
         imp,
         seed + 1,
         None,

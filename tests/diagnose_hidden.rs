@@ -8,7 +8,7 @@
 //! asserts no claim, the cone-mode case "outside the catalogue".
 
 use voicecoil::diagnose::{self, DiagnoseOptions, Diagnosis, VerdictKind};
-use voicecoil::measurement::recording::Channel;
+use voicecoil::engine::Output;
 use voicecoil::model::{
     Creep, CreepElement, CreepForm, Curve, Effect, Enclosure, Speaker, Strengths,
 };
@@ -24,7 +24,7 @@ fn run(
     start: &Speaker,
     start_st: Strengths,
     parts: &[Part],
-    channels: &[Channel],
+    channels: &[Output],
     post: Option<synthetic::PostFn<'_>>,
 ) -> Diagnosis {
     let volts = synthetic::stimulus(parts, FS, 4000.0, 7);
@@ -84,7 +84,7 @@ fn assert_found(d: &Diagnosis, key: &str) {
     );
 }
 
-const XD: [Channel; 2] = [Channel::Current, Channel::Displacement];
+const XD: [Output; 2] = [Output::Current, Output::Displacement];
 
 fn parts() -> Vec<Part> {
     synthetic::default_parts(1.0, 0.3)
@@ -206,7 +206,7 @@ fn hidden_heating_is_found() {
 #[test]
 fn hidden_doppler_is_found_with_pressure() {
     let base = synthetic::test_driver();
-    let chans = [Channel::Current, Channel::Displacement, Channel::Pressure];
+    let chans = [Output::Current, Output::Displacement, Output::Pressure];
     let start_st = Strengths::all().with(Effect::Doppler, 0.0);
     let d = run(
         &base,
@@ -240,8 +240,8 @@ fn control_with_nothing_hidden_claims_nothing() {
 fn cone_mode_is_outside_the_catalogue() {
     let base = synthetic::test_driver();
     let volts = synthetic::stimulus(&parts(), FS, 4000.0, 7);
-    let branch = move |c: Channel, d: &mut Vec<f64>| {
-        if c != Channel::Current {
+    let branch = move |c: Output, d: &mut Vec<f64>| {
+        if c != Output::Current {
             return;
         }
         // Admittance of series RLC: (1/R)·(s·w0/Q)/(s² + s·w0/Q + w0²), bilinear transform.

@@ -9,9 +9,10 @@ mod common;
 
 use voicecoil::diagnose::curves::candidate_list as curve_candidates;
 use voicecoil::diagnose::{candidate_list, CandidateKind};
+use voicecoil::engine::Output;
 use voicecoil::fit::params::{effect_params, ParamMap};
 use voicecoil::fit::preset_out::preset_toml;
-use voicecoil::measurement::recording::{Channel, Recording};
+use voicecoil::measurement::recording::Recording;
 use voicecoil::model::{Curve, Effect, Enclosure, Owns, Speaker, Strengths};
 
 /// Driver B (creep, L2/R2, heating) in a sealed box, with a flux modulation and an L(i) curve
@@ -134,7 +135,7 @@ fn both_diagnoses_propose_every_effect_a_model_lacks() {
     let rec = Recording {
         sample_rate_hz: 48_000.0,
         voltage: vec![0.0; n],
-        channels: [Channel::Current, Channel::Displacement, Channel::Pressure]
+        channels: [Output::Current, Output::Displacement, Output::Pressure]
             .map(|c| (c, vec![0.0; n]))
             .to_vec(),
         origin: "registry".into(),

@@ -15,8 +15,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use voicecoil::compare::run::compare_recording;
 use voicecoil::compare::CompareOptions;
+use voicecoil::engine::Output;
 use voicecoil::engine::{render_offline, Oversampling};
-use voicecoil::measurement::recording::{Channel, MicDistanceSource, Recording};
+use voicecoil::measurement::recording::{MicDistanceSource, Recording};
 use voicecoil::measurement::{bundle_from_frames, Bundle};
 use voicecoil::model::{Speaker, Strengths, SPEED_OF_SOUND_M_S};
 
@@ -154,7 +155,7 @@ fn fit_simulates_at_the_bundle_distance_and_keeps_the_presets_own_distance() {
     // Started at the truth (up to the distance), the fit sees no error on any channel:
     // at the model's 1 m the pressure alone would be ≥ 0 dB off (no gain in the fit).
     assert_stage_errors_below(stage, -60.0);
-    assert!(stage.before.iter().any(|e| e.channel == Channel::Pressure));
+    assert!(stage.before.iter().any(|e| e.channel == Output::Pressure));
     // The microphone belongs to the set-up: the fitted model keeps the preset's 1 m.
     assert_eq!(out.speaker.mic_distance_m, 1.0);
     let _ = std::fs::remove_dir_all(&d);

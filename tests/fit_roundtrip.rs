@@ -3,8 +3,9 @@
 //! linear parameters within 1 % and the Bl(x), Kms(x) curves within 2 % over
 //! the covered excursion range (issue 4).
 
+use voicecoil::engine::Output;
 use voicecoil::fit::{self, FitOptions, FitPlan};
-use voicecoil::measurement::recording::{Channel, Mask};
+use voicecoil::measurement::recording::Mask;
 use voicecoil::model::{Curve, Strengths};
 use voicecoil::synthetic::{self, Imperfections};
 
@@ -69,7 +70,7 @@ fn linear_and_curves_are_recovered_from_noise_free_data() {
         f.le.rest()
     );
     let x_max = rec
-        .channel(Channel::Displacement)
+        .channel(Output::Displacement)
         .unwrap()
         .iter()
         .fold(0.0f64, |a, v| a.max(v.abs()));

@@ -1,4 +1,4 @@
-//! The library's modules import one way (`../shared/spec/architecture.md`): each module of
+//! The library's modules import one way (`docs/architecture.md`): each module of
 //! `src/` uses only modules above it in [`ORDER`]. Fails naming the file and the import that
 //! goes upwards, or a module missing from the order.
 

@@ -48,7 +48,7 @@ pub struct Limit {
 
 /// The first |x| in `(0, span_m]` along `direction` (+1 or −1) where `ratio(x)` reaches
 /// `threshold` coming from `ratio(0)`, refined by bisection to 1e-12 m. `None` if not reached.
-pub fn first_crossing(
+pub(crate) fn first_crossing(
     ratio: impl Fn(f64) -> f64,
     threshold: f64,
     direction: f64,

@@ -47,7 +47,7 @@ pub fn outcome(
 
 /// The knot spacing of the oracle a stage is judged against (ms): 100 ms ramps, whose
 /// content is nearly all below 20 Hz (docs/protection.md).
-pub const ORACLE_RAMP_MS: f64 = 100.0;
+pub(crate) const ORACLE_RAMP_MS: f64 = 100.0;
 
 /// The offline oracle for `drive` (V) on `speaker` ([`crate::engine::protect::oracle`]:
 /// every effect, excursion target `x_limit_m`, ramps of [`ORACLE_RAMP_MS`], one spacing
@@ -70,7 +70,7 @@ pub fn oracle_outcome(
 }
 
 /// RMS of a block (V).
-pub fn rms(x: &[f32]) -> f64 {
+pub(crate) fn rms(x: &[f32]) -> f64 {
     (x.iter().map(|v| f64::from(*v).powi(2)).sum::<f64>() / x.len().max(1) as f64).sqrt()
 }
 

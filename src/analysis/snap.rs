@@ -10,7 +10,7 @@
 #[derive(Clone, Debug, PartialEq)]
 pub struct SingleTonePlan {
     /// Sample rate the plan is for, in Hz.
-    pub sample_rate_hz: f64,
+    pub(crate) sample_rate_hz: f64,
     /// Analysis block length N in samples (an integer number of periods).
     pub block_len: usize,
     /// FFT bin of the tone (= number of periods in the block).
@@ -23,7 +23,7 @@ pub struct SingleTonePlan {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TwoTonePlan {
     /// Sample rate the plan is for, in Hz.
-    pub sample_rate_hz: f64,
+    pub(crate) sample_rate_hz: f64,
     /// Analysis block length N in samples.
     pub block_len: usize,
     /// FFT bin of the low tone.
@@ -36,13 +36,6 @@ pub struct TwoTonePlan {
     pub high_hz: f64,
     /// Notes on what could not be kept clean (empty when every measured product is clean).
     pub warnings: Vec<String>,
-}
-
-impl TwoTonePlan {
-    /// Bin width `fs/N` in Hz.
-    pub fn bin_width_hz(&self) -> f64 {
-        self.sample_rate_hz / self.block_len as f64
-    }
 }
 
 /// Errors of planning: the request cannot be put on bins.
@@ -91,7 +84,7 @@ pub fn plan_single_tone(
 }
 
 /// Folds bin `k` of an N-point block onto `0..=N/2`.
-pub fn fold(k: i64, block_len: usize) -> usize {
+pub(crate) fn fold(k: i64, block_len: usize) -> usize {
     let n = block_len as i64;
     let r = k.rem_euclid(n);
     (if r > n / 2 { n - r } else { r }) as usize
@@ -99,7 +92,7 @@ pub fn fold(k: i64, block_len: usize) -> usize {
 
 /// The products `(a, b)` that a two-tone analysis reads: the two tones and
 /// `f_high ± m·f_low` for `m = 1..=imd_order−1` (so `imd_order = 3` covers d2 and d3).
-pub fn measured_products(imd_order: usize) -> Vec<(i64, i64)> {
+pub(crate) fn measured_products(imd_order: usize) -> Vec<(i64, i64)> {
     let mut v = vec![(0, 1), (1, 0)];
     for m in 1..imd_order.max(2) as i64 {
         v.push((1, -m));

@@ -45,18 +45,8 @@ impl Spectrum {
         }
     }
 
-    /// Block length N in samples.
-    pub fn len(&self) -> usize {
-        self.len
-    }
-
-    /// Always false (a spectrum has at least 2 samples); for clippy's `len_without_is_empty`.
-    pub fn is_empty(&self) -> bool {
-        false
-    }
-
     /// Highest valid bin index (`N/2`, rounded down).
-    pub fn max_bin(&self) -> usize {
+    pub(crate) fn max_bin(&self) -> usize {
         self.len / 2
     }
 
@@ -66,7 +56,7 @@ impl Spectrum {
     }
 
     /// Folds any integer bin (negative frequencies, aliases above Nyquist) onto `0..=N/2`.
-    pub fn fold_bin(&self, k: i64) -> usize {
+    pub(crate) fn fold_bin(&self, k: i64) -> usize {
         let n = self.len as i64;
         let r = k.rem_euclid(n);
         (if r > n / 2 { n - r } else { r }) as usize

@@ -37,7 +37,7 @@ pub struct SteadyConfig {
     /// Relative tolerance of the periodicity test (dimensionless), e.g. 1e-5.
     pub tolerance: f64,
     /// Blocks run before the first comparison (the start transient), ≥ 1.
-    pub min_blocks: usize,
+    pub(crate) min_blocks: usize,
     /// Cap on the number of blocks.
     pub max_blocks: usize,
     /// Thermal treatment.
@@ -69,13 +69,13 @@ pub struct SteadyBlock {
     /// The last block of N frames (SI units).
     pub frames: Vec<Frame>,
     /// Blocks run in all.
-    pub blocks_run: usize,
+    pub(crate) blocks_run: usize,
     /// Whether the periodicity test passed before the cap.
     pub settled: bool,
     /// The last relative block-to-block difference (max of displacement and current).
     pub residual: f64,
     /// Whether the engine reported the coil outside the curves' range or a divergence.
-    pub out_of_range: bool,
+    pub(crate) out_of_range: bool,
 }
 
 fn relative_change(prev: &[Frame], cur: &[Frame], get: impl Fn(&Frame) -> f64) -> f64 {
@@ -98,7 +98,7 @@ fn relative_change(prev: &[Frame], cur: &[Frame], get: impl Fn(&Frame) -> f64) -
 /// point left (as a measured stepped sweep does), so slow states (DC displacement, creep)
 /// start near their new values. The periodic steady state reached is the same as from rest;
 /// only the number of blocks needed changes.
-pub struct SteadyRunner {
+pub(crate) struct SteadyRunner {
     processor: Processor,
     config: SteadyConfig,
 }
@@ -106,7 +106,7 @@ pub struct SteadyRunner {
 impl SteadyRunner {
     /// A processor for `speaker` with `strengths` (Heating off when the thermal state is held),
     /// drive gain 1 (input in volts), controls snapped. Allocates.
-    pub fn new(
+    pub(crate) fn new(
         speaker: &Speaker,
         config: &SteadyConfig,
         strengths: Strengths,
@@ -131,7 +131,7 @@ impl SteadyRunner {
 
     /// Runs `period_volts` (one block holding an integer number of periods, V) repeatedly,
     /// from the current state, until steady state (see the module docs). Allocates the output.
-    pub fn run(&mut self, period_volts: &[f32]) -> SteadyBlock {
+    pub(crate) fn run(&mut self, period_volts: &[f32]) -> SteadyBlock {
         let config = &self.config;
         let p = &mut self.processor;
         let meters = p.meters();

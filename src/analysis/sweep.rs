@@ -116,9 +116,9 @@ pub struct SweepSettings {
     /// Highest harmonic order analysed (≥ 2).
     pub max_harmonic: usize,
     /// Highest modulation order analysed (3: d2 and d3).
-    pub imd_order: usize,
+    pub(crate) imd_order: usize,
     /// Products up to this order are kept off the measured bins (two-tone).
-    pub collision_order: usize,
+    pub(crate) collision_order: usize,
     /// Add `compression_db` rows (runs the linear model once per frequency).
     pub compression: bool,
     /// Show a progress bar (only drawn when stderr is a terminal).
@@ -175,21 +175,21 @@ pub struct Row {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PointOutcome {
     /// The requested excitation.
-    pub requested: Excitation,
+    pub(crate) requested: Excitation,
     /// Effect set key.
-    pub effects: String,
+    pub(crate) effects: String,
     /// Analysis block length in samples.
     pub block_len: usize,
     /// Blocks run until steady state (or the cap).
     pub blocks_run: usize,
     /// Whether the periodicity test passed.
-    pub settled: bool,
+    pub(crate) settled: bool,
     /// Last relative block-to-block difference.
-    pub residual: f64,
+    pub(crate) residual: f64,
     /// Whether the coil left the curves' range (or the engine diverged).
     pub out_of_range: bool,
     /// Snapping notes (collisions that could not be avoided).
-    pub warnings: Vec<String>,
+    pub(crate) warnings: Vec<String>,
 }
 
 /// The result of a sweep.
@@ -553,7 +553,7 @@ impl SweepTable {
     }
 
     /// The distinct levels (V) in the table, ascending.
-    pub fn levels(&self) -> Vec<f64> {
+    pub(crate) fn levels(&self) -> Vec<f64> {
         let mut v: Vec<f64> = self.rows.iter().map(|r| r.level_v).collect();
         v.sort_by(f64::total_cmp);
         v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1e-12));
@@ -561,7 +561,7 @@ impl SweepTable {
     }
 
     /// The distinct effect set keys, in first-seen order.
-    pub fn effect_keys(&self) -> Vec<String> {
+    pub(crate) fn effect_keys(&self) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
         for r in &self.rows {
             if !v.contains(&r.effects) {

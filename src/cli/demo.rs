@@ -9,10 +9,11 @@ use std::path::PathBuf;
 use voicecoil::compare::report::html_page;
 use voicecoil::diagnose::story::Story;
 use voicecoil::diagnose::{self, DiagnoseOptions};
+use voicecoil::engine::Output;
 use voicecoil::fit::objective::Objective;
 use voicecoil::fit::params::ParamMap;
 use voicecoil::fit::{self, FitOptions, FitPlan};
-use voicecoil::measurement::recording::{Channel, Mask, Recording};
+use voicecoil::measurement::recording::{Mask, Recording};
 use voicecoil::model::{Effect, Speaker, Strengths};
 use voicecoil::synthetic::{self, Imperfections};
 
@@ -24,7 +25,7 @@ pub struct DemoArgs {
     pub report: Option<PathBuf>,
 }
 
-fn errors(spk: &Speaker, st: Strengths, rec: &Recording) -> Result<Vec<(Channel, f64)>, String> {
+fn errors(spk: &Speaker, st: Strengths, rec: &Recording) -> Result<Vec<(Output, f64)>, String> {
     let map = ParamMap::new(spk.clone(), st, (-0.01, 0.01), 1.0);
     let mask = Mask::all(rec.len(), 0);
     let mut obj = Objective::new(

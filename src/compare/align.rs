@@ -14,13 +14,13 @@ use serde::Serialize;
 
 /// What to estimate.
 #[derive(Clone, Copy, Debug)]
-pub struct NuisanceOptions {
+pub(crate) struct NuisanceOptions {
     /// Estimate a constant delay.
-    pub estimate_delay: bool,
+    pub(crate) estimate_delay: bool,
     /// Estimate a gain (least squares).
-    pub estimate_gain: bool,
+    pub(crate) estimate_gain: bool,
     /// Largest delay searched, s (either sign). Default 20 ms.
-    pub max_delay_s: f64,
+    pub(crate) max_delay_s: f64,
 }
 
 impl Default for NuisanceOptions {
@@ -53,7 +53,7 @@ impl Default for Nuisance {
 
 impl Nuisance {
     /// `predicted` with this delay and gain applied (what the measurement should look like).
-    pub fn apply(&self, predicted: &[f64], sample_rate_hz: f64) -> Vec<f64> {
+    pub(crate) fn apply(&self, predicted: &[f64], sample_rate_hz: f64) -> Vec<f64> {
         let mut y = fft::delayed(predicted, self.delay_s * sample_rate_hz);
         y.iter_mut().for_each(|v| *v *= self.gain);
         y
@@ -61,7 +61,7 @@ impl Nuisance {
 }
 
 /// Least-squares gain `g` minimising `|m − g·p|²` (1 when `p` is zero).
-pub fn ls_gain(measured: &[f64], predicted: &[f64]) -> f64 {
+pub(crate) fn ls_gain(measured: &[f64], predicted: &[f64]) -> f64 {
     let (mut mp, mut pp) = (0.0, 0.0);
     for (m, p) in measured.iter().zip(predicted) {
         mp += m * p;
@@ -75,7 +75,11 @@ pub fn ls_gain(measured: &[f64], predicted: &[f64]) -> f64 {
 }
 
 /// Delay (in samples, fractional) that best aligns `predicted` to `measured`.
-pub fn estimate_delay_samples(measured: &[f64], predicted: &[f64], max_delay_samples: f64) -> f64 {
+pub(crate) fn estimate_delay_samples(
+    measured: &[f64],
+    predicted: &[f64],
+    max_delay_samples: f64,
+) -> f64 {
     let n = measured.len().min(predicted.len());
     if n < 4 {
         return 0.0;
@@ -99,22 +103,6 @@ pub fn estimate_delay_samples(measured: &[f64], predicted: &[f64], max_delay_sam
         return 0.0;
     }
     newton_on_correlation(&g, n_fft, best.0 as f64, 0.5)
-}
-
-/// Refine a delay estimate `start` (samples) by Newton steps on the
-/// band-limited cross-correlation, staying within `max_move` samples of it
-/// (no integer search: smooth in the signals, for use inside a fit).
-pub fn refine_delay_samples(measured: &[f64], predicted: &[f64], start: f64, max_move: f64) -> f64 {
-    let n = measured.len().min(predicted.len());
-    if n < 4 {
-        return start;
-    }
-    let n_fft = fft::padded_len(n, (start.abs() + max_move).ceil() as usize + 16);
-    let m = fft::spectrum(&measured[..n], n_fft);
-    let p = fft::spectrum(&predicted[..n], n_fft);
-    let g: Vec<Complex64> = m.iter().zip(&p).map(|(a, b)| a * b.conj()).collect();
-    let t = newton_on_correlation(&g, n_fft, start, 0.5);
-    t.clamp(start - max_move, start + max_move)
 }
 
 /// Newton iterations maximising `c(τ) = Σ_k w_k Re(G_k e^{jω_k τ})` from `tau0`,
@@ -145,7 +133,7 @@ fn newton_on_correlation(g: &[Complex64], n_fft: usize, tau0: f64, max_step: f64
 }
 
 /// Estimate the nuisance parameters of one channel.
-pub fn estimate(
+pub(crate) fn estimate(
     measured: &[f64],
     predicted: &[f64],
     sample_rate_hz: f64,

@@ -11,7 +11,7 @@ use std::f64::consts::PI;
 
 /// The kind of stimulus found in a segment.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub enum ToneKind {
+pub(crate) enum ToneKind {
     /// One sine at `f_hz`.
     Sine {
         /// Frequency, Hz.
@@ -28,22 +28,22 @@ pub enum ToneKind {
 
 /// One component: measured vs predicted amplitude.
 #[derive(Clone, Debug, Serialize)]
-pub struct Component {
+pub(crate) struct Component {
     /// Name: "DC", "H1", "H2", … or "f2-f1", "f2+2f1", ….
-    pub name: String,
+    pub(crate) name: String,
     /// Frequency, Hz.
-    pub freq_hz: f64,
+    pub(crate) freq_hz: f64,
     /// Amplitude (peak; DC: mean) of the measured signal, signal unit.
-    pub measured: f64,
+    pub(crate) measured: f64,
     /// Same for the prediction.
-    pub predicted: f64,
+    pub(crate) predicted: f64,
     /// `20·log10(predicted/measured)`, dB.
-    pub diff_db: f64,
+    pub(crate) diff_db: f64,
 }
 
 /// Detect a sine or two-tone in `voltage` (≥ 97 % of the AC energy in one or
 /// two narrow peaks). `None` for broadband stimuli.
-pub fn detect_tones(voltage: &[f64], sample_rate_hz: f64) -> Option<ToneKind> {
+pub(crate) fn detect_tones(voltage: &[f64], sample_rate_hz: f64) -> Option<ToneKind> {
     let n = voltage.len();
     if n < 64 {
         return None;
@@ -106,7 +106,7 @@ fn hann(n: usize) -> Vec<f64> {
 
 /// Peak amplitude of the component of `x` at `freq_hz` (Hann-windowed DFT;
 /// the mean for `freq_hz == 0`).
-pub fn amplitude_at(x: &[f64], sample_rate_hz: f64, freq_hz: f64) -> f64 {
+pub(crate) fn amplitude_at(x: &[f64], sample_rate_hz: f64, freq_hz: f64) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
@@ -127,7 +127,7 @@ pub fn amplitude_at(x: &[f64], sample_rate_hz: f64, freq_hz: f64) -> f64 {
 
 /// The named frequencies of a stimulus below Nyquist: DC, H1…H5 for a sine;
 /// DC, f1, f2, f2±f1, f2±2f1 for a two-tone (f1 low, f2 high).
-pub fn component_frequencies(kind: ToneKind, sample_rate_hz: f64) -> Vec<(String, f64)> {
+pub(crate) fn component_frequencies(kind: ToneKind, sample_rate_hz: f64) -> Vec<(String, f64)> {
     let nyq = sample_rate_hz / 2.0;
     let mut out = vec![("DC".to_string(), 0.0)];
     match kind {
@@ -153,7 +153,7 @@ pub fn component_frequencies(kind: ToneKind, sample_rate_hz: f64) -> Vec<(String
 }
 
 /// Components of `measured` and `predicted` (same segment, steady-state part).
-pub fn components(
+pub(crate) fn components(
     measured: &[f64],
     predicted: &[f64],
     sample_rate_hz: f64,

@@ -39,7 +39,7 @@ pub struct DistortionComparison {
     /// Source (file).
     pub origin: String,
     /// Bass tone of a modulation test, Hz (None: harmonic distortion).
-    pub bass_hz: Option<f64>,
+    pub(crate) bass_hz: Option<f64>,
     /// Points.
     pub points: Vec<Point>,
     /// Median of (predicted − measured) per level and component, dB, and the count.
@@ -139,7 +139,7 @@ impl SteadyPlan {
     /// two-tones (10 Hz grid: bass tones at multiples of 10 Hz stay on bins), the engine at
     /// the host rate (1×, raised only if the model needs it for stability; the aliasing of
     /// woofers at 1× is below −120 dB, README "Speed").
-    pub fn short() -> Self {
+    pub(crate) fn short() -> Self {
         Self {
             settle_s: 0.2,
             block_low_s: 0.2,
@@ -153,15 +153,15 @@ impl SteadyPlan {
 
 /// Peak values of one steady-state block.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct SteadyPeaks {
+pub(crate) struct SteadyPeaks {
     /// Largest displacement (signed extremes), m.
-    pub x_min_m: f64,
+    pub(crate) x_min_m: f64,
     /// Largest positive displacement, m.
-    pub x_max_m: f64,
+    pub(crate) x_max_m: f64,
     /// Largest |current|, A.
-    pub i_peak_a: f64,
+    pub(crate) i_peak_a: f64,
     /// Amplitude of the displacement at the (bass or single) tone, m.
-    pub x_tone_m: f64,
+    pub(crate) x_tone_m: f64,
 }
 
 struct Steady {
@@ -172,14 +172,14 @@ struct Steady {
 /// One speaker model ready for many steady-state runs: the processor is built (the model
 /// cooked, its stability bound found) once and copied at rest for each run
 /// ([`Processor::fresh_copy`]).
-pub struct SteadySim {
+pub(crate) struct SteadySim {
     proto: Processor,
     plan: SteadyPlan,
 }
 
 impl SteadySim {
     /// `spk` with strengths `st` at host rate `fs` (Hz), simulated as `plan` says.
-    pub fn new(
+    pub(crate) fn new(
         spk: &Speaker,
         st: Strengths,
         fs: f64,
@@ -233,7 +233,7 @@ fn fade_in_gain(i: usize, ramp: usize) -> f64 {
 /// THD, HD2…HD5 in dB re the fundamental (THD re the whole RMS, IEC), for a
 /// sine of `v_rms` at (about) `f_hz`; the frequency is moved onto a bin of
 /// the analysis block. Returns (frequency used, [THD, HD2, HD3, HD4, HD5]).
-pub fn predict_hd(
+pub(crate) fn predict_hd(
     spk: &Speaker,
     st: Strengths,
     f_hz: f64,
@@ -244,7 +244,7 @@ pub fn predict_hd(
 }
 
 /// [`predict_hd`] with a simulation plan; also returns the block's peaks.
-pub fn predict_hd_with(
+pub(crate) fn predict_hd_with(
     spk: &Speaker,
     st: Strengths,
     f_hz: f64,
@@ -257,7 +257,11 @@ pub fn predict_hd_with(
 
 impl SteadySim {
     /// [`predict_hd_with`] of this model.
-    pub fn hd(&self, f_hz: f64, v_rms: f64) -> Result<(f64, [f64; 5], SteadyPeaks), EngineError> {
+    pub(crate) fn hd(
+        &self,
+        f_hz: f64,
+        v_rms: f64,
+    ) -> Result<(f64, [f64; 5], SteadyPeaks), EngineError> {
         let (fs, plan) = (self.fs(), &self.plan);
         let t_block = if f_hz < 100.0 {
             plan.block_low_s
@@ -316,9 +320,9 @@ pub enum LevelVoltage {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct TwoToneSignal {
     /// Bass-tone amplitude / voice-tone amplitude (4 = the DIS default 4:1; 1 = equal).
-    pub ratio: f64,
+    pub(crate) ratio: f64,
     /// What the level's voltage is.
-    pub level_voltage_is: LevelVoltage,
+    pub(crate) level_voltage_is: LevelVoltage,
 }
 
 impl Default for TwoToneSignal {
@@ -332,7 +336,7 @@ impl Default for TwoToneSignal {
 
 impl TwoToneSignal {
     /// Peak amplitudes (bass, voice), V, for a level of `v_rms`.
-    pub fn peaks_v(&self, v_rms: f64) -> (f64, f64) {
+    pub(crate) fn peaks_v(&self, v_rms: f64) -> (f64, f64) {
         let r = self.ratio;
         match self.level_voltage_is {
             // rms of a1 sin + a2 sin with a1 = r a2: sqrt((r² + 1)/2)·a2.
@@ -351,7 +355,7 @@ impl TwoToneSignal {
 /// Second- and third-order modulation distortion (dB re the voice tone) for
 /// a bass tone `f1` and voice tone `f2` with amplitude ratio 4:1 and total
 /// RMS `v_rms` (the DIS default ratio; the page does not state its ratio).
-pub fn predict_imd(
+pub(crate) fn predict_imd(
     spk: &Speaker,
     st: Strengths,
     f1: f64,
@@ -367,7 +371,7 @@ pub fn predict_imd(
 /// [`predict_imd`] with a stated test signal and a simulation plan; also returns the
 /// block's peaks (`x_tone_m`: the displacement amplitude at the bass tone).
 #[allow(clippy::too_many_arguments)]
-pub fn predict_imd_with(
+pub(crate) fn predict_imd_with(
     spk: &Speaker,
     st: Strengths,
     f1: f64,
@@ -382,7 +386,7 @@ pub fn predict_imd_with(
 
 impl SteadySim {
     /// [`predict_imd_with`] of this model.
-    pub fn imd(
+    pub(crate) fn imd(
         &self,
         f1: f64,
         f2: f64,
@@ -513,18 +517,6 @@ pub fn compare_curves_at(
     })
 }
 
-/// [`compare_curves_at`] with defaults: 3 points per octave, 20 Hz…2 kHz (HD)
-/// or 200 Hz…4 kHz (IMD; bass tone from a `bass<f>Hz` in the origin name).
-pub fn compare_curves(
-    spk: &Speaker,
-    st: Strengths,
-    curves: &DistortionCurves,
-    volts: &BTreeMap<String, f64>,
-    fs: f64,
-) -> Result<DistortionComparison, EngineError> {
-    compare_curves_named(spk, st, curves, volts, fs, "")
-}
-
 /// As [`compare_curves`], `origin` naming the file (a `bass<f>Hz` in it makes it an IMD test).
 pub fn compare_curves_named(
     spk: &Speaker,
@@ -544,7 +536,7 @@ pub fn compare_curves_named(
 }
 
 /// The bass tone of a two-tone test named in a file name (`imd_bass30Hz_…` → 30 Hz).
-pub fn bass_hz_from_name(name: &str) -> Option<f64> {
+pub(crate) fn bass_hz_from_name(name: &str) -> Option<f64> {
     name.split("bass")
         .nth(1)
         .and_then(|r| r.split("Hz").next())

@@ -365,7 +365,7 @@ impl DistortionCurves {
     }
 
     /// Component names in first-seen order.
-    pub fn components(&self) -> Vec<String> {
+    pub(crate) fn components(&self) -> Vec<String> {
         let mut v: Vec<String> = Vec::new();
         for p in &self.points {
             if !v.contains(&p.component) {
@@ -376,7 +376,7 @@ impl DistortionCurves {
     }
 
     /// The curve `(freq_hz, value_db)` of one level and component, sorted by frequency.
-    pub fn curve(&self, level: &str, component: &str) -> Vec<(f64, f64)> {
+    pub(crate) fn curve(&self, level: &str, component: &str) -> Vec<(f64, f64)> {
         let mut c: Vec<(f64, f64)> = self
             .points
             .iter()
@@ -390,13 +390,17 @@ impl DistortionCurves {
 
 /// A level label from a file stem: the last `_`-separated part
 /// (`hd_88dB` → `88dB`).
-pub fn level_from_stem(stem: &str) -> String {
+pub(crate) fn level_from_stem(stem: &str) -> String {
     stem.rsplit('_').next().unwrap_or(stem).to_string()
 }
 
 /// Value of a sorted curve at `freq_hz` by linear interpolation in log f;
 /// `None` outside the curve or across a gap wider than `max_gap_oct` octaves.
-pub fn interpolate_log_f(curve: &[(f64, f64)], freq_hz: f64, max_gap_oct: f64) -> Option<f64> {
+pub(crate) fn interpolate_log_f(
+    curve: &[(f64, f64)],
+    freq_hz: f64,
+    max_gap_oct: f64,
+) -> Option<f64> {
     let i = curve.partition_point(|p| p.0 < freq_hz);
     if i < curve.len() && (curve[i].0 - freq_hz).abs() < 1e-9 * freq_hz {
         return Some(curve[i].1);

@@ -13,7 +13,7 @@ thread_local! {
 
 /// Spectrum of `x` zero-padded to `n_fft` samples (`n_fft >= x.len()`).
 /// Returns `n_fft/2 + 1` bins; bin k is at `k * sample_rate / n_fft` Hz.
-pub fn spectrum(x: &[f64], n_fft: usize) -> Vec<Complex64> {
+pub(crate) fn spectrum(x: &[f64], n_fft: usize) -> Vec<Complex64> {
     let fft = PLANNER.with(|p| p.borrow_mut().plan_fft_forward(n_fft));
     let mut input = vec![0.0; n_fft];
     let n = x.len().min(n_fft);
@@ -26,7 +26,7 @@ pub fn spectrum(x: &[f64], n_fft: usize) -> Vec<Complex64> {
 
 /// Inverse of [`spectrum`]: time signal of length `n_fft`, scaled so that
 /// `inverse(spectrum(x, n), n) == x` (zero-padded).
-pub fn inverse(spec: &[Complex64], n_fft: usize) -> Vec<f64> {
+pub(crate) fn inverse(spec: &[Complex64], n_fft: usize) -> Vec<f64> {
     let ifft = PLANNER.with(|p| p.borrow_mut().plan_fft_inverse(n_fft));
     let mut input = spec.to_vec();
     // A real signal has real DC and Nyquist bins; realfft refuses others.
@@ -47,7 +47,7 @@ pub fn inverse(spec: &[Complex64], n_fft: usize) -> Vec<f64> {
 /// The smallest `2^a·3^b ≥ n`: a length rustfft transforms about as fast per sample as a
 /// power of two, at up to 25 % less padding than the next power of two (a 6 s recording at
 /// 48 kHz: 294,912 instead of 524,288), for transforms whose bin spacing does not matter.
-pub fn smooth_len(n: usize) -> usize {
+pub(crate) fn smooth_len(n: usize) -> usize {
     let n = n.max(2);
     let mut best = n.next_power_of_two();
     let mut three = 1usize;
@@ -64,14 +64,14 @@ pub fn smooth_len(n: usize) -> usize {
 
 /// A good FFT length for linear (non-circular) operations on `n` samples
 /// with up to `pad` extra samples: the next power of two of `n + pad`.
-pub fn padded_len(n: usize, pad: usize) -> usize {
+pub(crate) fn padded_len(n: usize, pad: usize) -> usize {
     (n + pad).max(2).next_power_of_two()
 }
 
 /// `x` delayed by `delay_samples` (fractional, either sign): `y[n] = x(n - d)`,
 /// band-limited interpolation by a linear phase in the frequency domain, with
 /// zero padding so nothing wraps around. Same length as `x`.
-pub fn delayed(x: &[f64], delay_samples: f64) -> Vec<f64> {
+pub(crate) fn delayed(x: &[f64], delay_samples: f64) -> Vec<f64> {
     if delay_samples == 0.0 || x.is_empty() {
         return x.to_vec();
     }

@@ -8,10 +8,10 @@ use super::segments::{Segment, Span};
 use serde::Serialize;
 
 /// Floor for logarithms of zero error, dB.
-pub const FLOOR_DB: f64 = -300.0;
+pub(crate) const FLOOR_DB: f64 = -300.0;
 
 /// `20·log10(a/b)`, clamped at [`FLOOR_DB`]; +∞-safe.
-pub fn ratio_db(a: f64, b: f64) -> f64 {
+pub(crate) fn ratio_db(a: f64, b: f64) -> f64 {
     if b <= 0.0 || !b.is_finite() {
         return if a > 0.0 { f64::INFINITY } else { FLOOR_DB };
     }
@@ -24,7 +24,7 @@ pub fn ratio_db(a: f64, b: f64) -> f64 {
 }
 
 /// RMS of a slice (0 for empty).
-pub fn rms(x: &[f64]) -> f64 {
+pub(crate) fn rms(x: &[f64]) -> f64 {
     if x.is_empty() {
         return 0.0;
     }
@@ -32,7 +32,7 @@ pub fn rms(x: &[f64]) -> f64 {
 }
 
 /// Normalised RMS error, dB: `20·log10(rms(m − p) / rms(m))`.
-pub fn nrmse_db(measured: &[f64], predicted: &[f64]) -> f64 {
+pub(crate) fn nrmse_db(measured: &[f64], predicted: &[f64]) -> f64 {
     let n = measured.len().min(predicted.len());
     let res: f64 = measured[..n]
         .iter()
@@ -45,27 +45,27 @@ pub fn nrmse_db(measured: &[f64], predicted: &[f64]) -> f64 {
 
 /// The error in one frequency band.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct BandError {
+pub(crate) struct BandError {
     /// Centre frequency (geometric), Hz.
-    pub centre_hz: f64,
+    pub(crate) centre_hz: f64,
     /// Lower edge, Hz.
-    pub lo_hz: f64,
+    pub(crate) lo_hz: f64,
     /// Upper edge, Hz.
-    pub hi_hz: f64,
+    pub(crate) hi_hz: f64,
     /// Residual re measured, in this band, dB.
-    pub error_db: f64,
+    pub(crate) error_db: f64,
     /// Measured energy in this band re the whole measured signal, dB
     /// (where the signal lives).
-    pub measured_share_db: f64,
+    pub(crate) measured_share_db: f64,
     /// Residual energy in this band re the whole measured signal, dB
     /// (where the error lives).
-    pub residual_share_db: f64,
+    pub(crate) residual_share_db: f64,
 }
 
 /// Error by fractional-octave band (`bands_per_octave`, e.g. 3) from `f_lo_hz`
 /// up to Nyquist, centred on 1 kHz·2^(k/bands_per_octave). Bands with no FFT
 /// bin are skipped.
-pub fn band_errors(
+pub(crate) fn band_errors(
     measured: &[f64],
     residual: &[f64],
     sample_rate_hz: f64,
@@ -120,20 +120,20 @@ pub fn band_errors(
 
 /// The error in one time window.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct TimeError {
+pub(crate) struct TimeError {
     /// Window start, s.
-    pub start_s: f64,
+    pub(crate) start_s: f64,
     /// Window length, s.
-    pub length_s: f64,
+    pub(crate) length_s: f64,
     /// Residual RMS in the window re the RMS of the whole measured signal, dB
     /// (comparable across windows: drift, heating and creep show as a trend).
-    pub error_re_overall_db: f64,
+    pub(crate) error_re_overall_db: f64,
     /// Measured RMS in the window re the whole measured signal, dB.
-    pub level_re_overall_db: f64,
+    pub(crate) level_re_overall_db: f64,
 }
 
 /// Error over consecutive windows of `window_s`.
-pub fn time_errors(
+pub(crate) fn time_errors(
     measured: &[f64],
     residual: &[f64],
     sample_rate_hz: f64,
@@ -157,19 +157,19 @@ pub fn time_errors(
 
 /// The error in one level segment.
 #[derive(Clone, Copy, Debug, Serialize)]
-pub struct SegmentError {
+pub(crate) struct SegmentError {
     /// The segment's samples.
-    pub span: Span,
+    pub(crate) span: Span,
     /// Start, s.
-    pub start_s: f64,
+    pub(crate) start_s: f64,
     /// RMS terminal voltage, V.
-    pub voltage_rms_v: f64,
+    pub(crate) voltage_rms_v: f64,
     /// Residual re measured within the segment, dB.
-    pub error_db: f64,
+    pub(crate) error_db: f64,
 }
 
 /// Error per level segment.
-pub fn segment_errors(
+pub(crate) fn segment_errors(
     measured: &[f64],
     residual: &[f64],
     sample_rate_hz: f64,

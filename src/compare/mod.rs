@@ -6,35 +6,36 @@
 //! Everything here works on `f64` slices at one sample rate; the CLI
 //! (`voicecoil compare`) feeds it with a bundle and the engine's prediction.
 
-pub mod align;
-pub mod components;
+pub(crate) mod align;
+pub(crate) mod components;
 pub mod distortion;
 pub mod distortion_csv;
-pub mod fft;
-pub mod metrics;
-pub mod noise;
+pub(crate) mod fft;
+pub(crate) mod metrics;
+pub(crate) mod noise;
 pub mod report;
 pub mod run;
-pub mod segments;
-pub mod summary;
+pub(crate) mod segments;
+pub(crate) mod summary;
 
 use serde::Serialize;
 
-pub use align::{Nuisance, NuisanceOptions};
-pub use metrics::{nrmse_db, ratio_db, rms};
-pub use segments::{segment, SegmentOptions, Segmentation};
+pub use align::Nuisance;
+pub(crate) use align::NuisanceOptions;
+pub(crate) use metrics::{nrmse_db, ratio_db, rms};
+pub(crate) use segments::{segment, SegmentOptions, Segmentation};
 
 /// Options of a channel comparison.
 #[derive(Clone, Copy, Debug)]
 pub struct CompareOptions {
     /// Nuisance parameters to estimate.
-    pub nuisance: NuisanceOptions,
+    pub(crate) nuisance: NuisanceOptions,
     /// Bands per octave for the band errors (default 3).
-    pub bands_per_octave: u32,
+    pub(crate) bands_per_octave: u32,
     /// Lowest band centre, Hz (default 20).
-    pub f_lo_hz: f64,
+    pub(crate) f_lo_hz: f64,
     /// Window of the error over time, s (default 0.1).
-    pub time_window_s: f64,
+    pub(crate) time_window_s: f64,
 }
 
 impl Default for CompareOptions {
@@ -50,13 +51,13 @@ impl Default for CompareOptions {
 
 /// Components of one tonal segment.
 #[derive(Clone, Debug, Serialize)]
-pub struct SegmentComponents {
+pub(crate) struct SegmentComponents {
     /// Index into the segment list.
-    pub segment: usize,
+    pub(crate) segment: usize,
     /// The detected stimulus.
-    pub kind: components::ToneKind,
+    pub(crate) kind: components::ToneKind,
     /// The components.
-    pub components: Vec<components::Component>,
+    pub(crate) components: Vec<components::Component>,
 }
 
 /// The comparison of one channel.
@@ -65,11 +66,11 @@ pub struct ChannelReport {
     /// Quantity ("current", "displacement", …).
     pub quantity: String,
     /// SI unit.
-    pub unit: String,
+    pub(crate) unit: String,
     /// Estimated delay and gain (applied to the prediction before the errors).
     pub nuisance: Nuisance,
     /// RMS of the measured channel, SI.
-    pub measured_rms: f64,
+    pub(crate) measured_rms: f64,
     /// Normalised RMS error over the whole recording, dB.
     pub error_db: f64,
     /// Normalised RMS error before nuisance correction, dB.
@@ -77,31 +78,31 @@ pub struct ChannelReport {
     /// Noise floor re the measured RMS, dB (what error is explainable by noise).
     pub noise_floor_db: Option<f64>,
     /// Error by fractional-octave band.
-    pub bands: Vec<metrics::BandError>,
+    pub(crate) bands: Vec<metrics::BandError>,
     /// Error by level segment.
-    pub segments: Vec<metrics::SegmentError>,
+    pub(crate) segments: Vec<metrics::SegmentError>,
     /// Error over time.
-    pub time: Vec<metrics::TimeError>,
+    pub(crate) time: Vec<metrics::TimeError>,
     /// Components of tonal segments.
-    pub components: Vec<SegmentComponents>,
+    pub(crate) components: Vec<SegmentComponents>,
 }
 
 /// One channel to compare: measured and predicted samples of one quantity.
 #[derive(Clone, Copy, Debug)]
-pub struct ChannelInput<'a> {
+pub(crate) struct ChannelInput<'a> {
     /// Quantity ("current", "displacement", …).
-    pub quantity: &'a str,
+    pub(crate) quantity: &'a str,
     /// SI unit.
-    pub unit: &'a str,
+    pub(crate) unit: &'a str,
     /// Measured samples, SI.
-    pub measured: &'a [f64],
+    pub(crate) measured: &'a [f64],
     /// Predicted samples, SI.
-    pub predicted: &'a [f64],
+    pub(crate) predicted: &'a [f64],
 }
 
 /// Compare one channel. `segmentation` comes from the voltage (see
 /// [`segments::segment`]); `voltage` is used to detect tonal segments.
-pub fn compare_channel(
+pub(crate) fn compare_channel(
     channel: ChannelInput<'_>,
     voltage: &[f64],
     sample_rate_hz: f64,

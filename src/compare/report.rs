@@ -9,29 +9,29 @@ use plotters::style::RGBColor;
 use std::fmt::Write;
 
 /// One line of a plot.
-pub struct Series<'a> {
+pub(crate) struct Series<'a> {
     /// Legend text; empty: no legend entry.
     pub label: &'a str,
     /// CSS colour, `#rgb` or `#rrggbb`.
-    pub color: &'a str,
+    pub(crate) color: &'a str,
     /// Points (x, y).
     pub points: Vec<(f64, f64)>,
 }
 
 /// Axes of a plot.
-pub struct Axes<'a> {
+pub(crate) struct Axes<'a> {
     /// Title above the plot.
-    pub title: &'a str,
+    pub(crate) title: &'a str,
     /// x-axis label.
-    pub x_label: &'a str,
+    pub(crate) x_label: &'a str,
     /// y-axis label.
-    pub y_label: &'a str,
+    pub(crate) y_label: &'a str,
     /// Logarithmic x axis.
-    pub log_x: bool,
+    pub(crate) log_x: bool,
 }
 
 /// Thin a series to at most `max_points` (min/max per bucket keeps peaks).
-pub fn thin(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
+pub(crate) fn thin(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
     if points.len() <= max_points || max_points < 4 {
         return points.to_vec();
     }
@@ -59,12 +59,12 @@ pub fn thin(points: &[(f64, f64)], max_points: usize) -> Vec<(f64, f64)> {
 }
 
 /// Size of the compare report's plots, pixels (wide and low: several per channel).
-pub const COMPARE_PLOT_PX: (u32, u32) = (900, 400);
+pub(crate) const COMPARE_PLOT_PX: (u32, u32) = (900, 400);
 
 /// A line plot as inline SVG, drawn by the `report::plot` stack (plotters): ticks on round
 /// values, labels precise enough to differ, the legend in a strip below the data. A plot
 /// without finite data becomes a one-line note naming it.
-pub fn svg_plot(axes: &Axes<'_>, series: &[Series<'_>]) -> String {
+pub(crate) fn svg_plot(axes: &Axes<'_>, series: &[Series<'_>]) -> String {
     let spec = PlotSpec {
         title: axes.title.to_string(),
         x_label: axes.x_label.to_string(),
@@ -99,7 +99,7 @@ pub fn svg_plot(axes: &Axes<'_>, series: &[Series<'_>]) -> String {
 }
 
 /// A CSS colour `#rgb` or `#rrggbb` as RGB; anything else is mid grey.
-pub fn css_color(css: &str) -> RGBColor {
+pub(crate) fn css_color(css: &str) -> RGBColor {
     let hex = css.trim().trim_start_matches('#');
     let digit = |i: usize| u8::from_str_radix(hex.get(i..i + 1)?, 16).ok();
     let byte = |i: usize| u8::from_str_radix(hex.get(i..i + 2)?, 16).ok();

@@ -7,8 +7,9 @@ use super::{
     compare_channel, segment, ChannelInput, ChannelReport, CompareOptions, SegmentOptions,
     Segmentation,
 };
+use crate::engine::Output;
 use crate::engine::{render_offline, EngineError, Oversampling};
-use crate::measurement::recording::{Channel, MicDistance, Recording};
+use crate::measurement::recording::{MicDistance, Recording};
 use crate::model::{Speaker, Strengths};
 use crate::report::html::escape;
 use serde::Serialize;
@@ -18,29 +19,29 @@ use std::fmt::Write;
 #[derive(Clone, Debug, Serialize)]
 pub struct CompareReport {
     /// Model name.
-    pub model: String,
+    pub(crate) model: String,
     /// Measurement origin.
-    pub measurement: String,
+    pub(crate) measurement: String,
     /// Sample rate, Hz.
-    pub sample_rate_hz: f64,
+    pub(crate) sample_rate_hz: f64,
     /// Duration, s.
-    pub duration_s: f64,
+    pub(crate) duration_s: f64,
     /// The microphone distance the pressure was simulated at, and where it came from.
     pub mic_distance: MicDistance,
     /// Segmentation of the voltage.
-    pub segmentation: Segmentation,
+    pub(crate) segmentation: Segmentation,
     /// Per channel.
     pub channels: Vec<ChannelReport>,
     #[serde(skip)]
     /// Measured and (aligned) predicted samples per channel, for plots.
-    pub traces: Vec<(Vec<f64>, Vec<f64>)>,
+    pub(crate) traces: Vec<(Vec<f64>, Vec<f64>)>,
 }
 
 /// [`compare_channel`] for one channel of `rec`: its quantity and unit, the recording's
 /// voltage and sample rate; `measured` and `predicted` are that channel's samples (SI).
-pub fn compare_recorded_channel(
+pub(crate) fn compare_recorded_channel(
     rec: &Recording,
-    channel: Channel,
+    channel: Output,
     measured: &[f64],
     predicted: &[f64],
     segmentation: &Segmentation,

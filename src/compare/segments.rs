@@ -10,46 +10,42 @@ use serde::Serialize;
 
 /// A span of samples `[start, end)`.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Span {
+pub(crate) struct Span {
     /// First sample.
-    pub start: usize,
+    pub(crate) start: usize,
     /// One past the last sample.
-    pub end: usize,
+    pub(crate) end: usize,
 }
 
 impl Span {
     /// Number of samples.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.end - self.start
-    }
-    /// True when empty.
-    pub fn is_empty(&self) -> bool {
-        self.end <= self.start
     }
 }
 
 /// A driven part of the recording.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
-pub struct Segment {
+pub(crate) struct Segment {
     /// Samples of the segment.
-    pub span: Span,
+    pub(crate) span: Span,
     /// RMS terminal voltage in the segment, V.
-    pub voltage_rms_v: f64,
+    pub(crate) voltage_rms_v: f64,
 }
 
 /// Options of the segmentation.
 #[derive(Clone, Copy, Debug)]
-pub struct SegmentOptions {
+pub(crate) struct SegmentOptions {
     /// Analysis window, s (default 10 ms).
-    pub window_s: f64,
+    pub(crate) window_s: f64,
     /// A window is silent below this fraction of the largest window RMS (default 1e-3, −60 dB).
-    pub silence_rel: f64,
+    pub(crate) silence_rel: f64,
     /// Gaps shorter than this inside a driven run are bridged, s (default 30 ms).
-    pub min_gap_s: f64,
+    pub(crate) min_gap_s: f64,
     /// A level change larger than this starts a new segment, dB (default 3 dB).
-    pub level_step_db: f64,
+    pub(crate) level_step_db: f64,
     /// Segments shorter than this are dropped, s (default 50 ms).
-    pub min_segment_s: f64,
+    pub(crate) min_segment_s: f64,
 }
 
 impl Default for SegmentOptions {
@@ -66,11 +62,11 @@ impl Default for SegmentOptions {
 
 /// Segments and silences of a recording.
 #[derive(Clone, Debug, Default, Serialize)]
-pub struct Segmentation {
+pub(crate) struct Segmentation {
     /// Driven segments in time order.
-    pub segments: Vec<Segment>,
+    pub(crate) segments: Vec<Segment>,
     /// Silent spans in time order.
-    pub silences: Vec<Span>,
+    pub(crate) silences: Vec<Span>,
 }
 
 fn rms(x: &[f64]) -> f64 {
@@ -81,7 +77,7 @@ fn rms(x: &[f64]) -> f64 {
 }
 
 /// Segment `voltage` (V) sampled at `sample_rate_hz`.
-pub fn segment(voltage: &[f64], sample_rate_hz: f64, opts: &SegmentOptions) -> Segmentation {
+pub(crate) fn segment(voltage: &[f64], sample_rate_hz: f64, opts: &SegmentOptions) -> Segmentation {
     let win = ((opts.window_s * sample_rate_hz).round() as usize).max(1);
     let n_win = voltage.len() / win;
     if n_win == 0 {

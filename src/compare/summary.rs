@@ -7,18 +7,18 @@ use super::ChannelReport;
 use std::fmt::Write;
 
 /// Within this many dB of the noise floor a channel counts as matched.
-pub const MATCHED_ABOVE_FLOOR_DB: f64 = 3.0;
+pub(crate) const MATCHED_ABOVE_FLOOR_DB: f64 = 3.0;
 /// A change of the error with level beyond this many dB is called out.
-pub const LEVEL_TREND_DB: f64 = 3.0;
+pub(crate) const LEVEL_TREND_DB: f64 = 3.0;
 /// A component predicted wrong by more than this many dB is called out.
-pub const COMPONENT_MISS_DB: f64 = 3.0;
+pub(crate) const COMPONENT_MISS_DB: f64 = 3.0;
 /// A time window whose residual exceeds the median driven window by this many dB is called out.
-pub const TIME_PEAK_DB: f64 = 10.0;
+pub(crate) const TIME_PEAK_DB: f64 = 10.0;
 /// A window counts as driven when its signal is within this many dB of the overall RMS.
-pub const DRIVEN_WITHIN_DB: f64 = 20.0;
+pub(crate) const DRIVEN_WITHIN_DB: f64 = 20.0;
 
 /// The paragraph: the worst channel first, one or a few sentences per channel.
-pub fn where_the_model_fails(channels: &[ChannelReport]) -> String {
+pub(crate) fn where_the_model_fails(channels: &[ChannelReport]) -> String {
     let mut order: Vec<&ChannelReport> = channels.iter().collect();
     order.sort_by(|a, b| excess_db(b).total_cmp(&excess_db(a)));
     if order.is_empty() {

@@ -41,7 +41,7 @@ fn errors_on(
     rec: &Recording,
     mask: &Mask,
     opts: &fit::FitOptions,
-) -> Result<Vec<(crate::measurement::recording::Channel, f64)>, FitError> {
+) -> Result<Vec<(crate::engine::Output, f64)>, FitError> {
     let map = crate::fit::params::ParamMap::new(s.clone(), st, (-1e-3, 1e-3), 1.0);
     let cfg =
         crate::engine::ProcessorConfig::for_measurement(rec.sample_rate_hz, opts.oversampling);
@@ -51,7 +51,7 @@ fn errors_on(
     Ok(o.errors_of_frames(&f, &o.delays_samples, mask).0)
 }
 
-fn after(f: &FitResult) -> Vec<(crate::measurement::recording::Channel, f64)> {
+fn after(f: &FitResult) -> Vec<(crate::engine::Output, f64)> {
     f.stages
         .last()
         .map(|s| s.after.iter().map(|c| (c.channel, c.error_db)).collect())

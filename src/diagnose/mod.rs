@@ -23,16 +23,18 @@
 pub mod curves;
 pub mod iterate;
 pub mod story;
-pub mod verdict;
+pub(crate) mod verdict;
 
+use crate::engine::Output;
 use crate::fit::params::{self, ParamMap};
 use crate::fit::{self, ChannelError, FitError, FitOptions};
 use crate::lm;
-use crate::measurement::recording::{Channel, Mask, Recording};
+use crate::measurement::recording::{Mask, Recording};
 use crate::model::{Effect, Speaker, Strengths};
 use rayon::prelude::*;
 use serde::Serialize;
-pub use verdict::{Verdict, VerdictKind};
+pub use verdict::VerdictKind;
+pub use verdict::{ResidualLocation, Verdict};
 
 /// Options of a diagnosis.
 #[derive(Clone, Copy, Debug)]
@@ -83,17 +85,17 @@ impl Default for DiagnoseOptions {
 /// A candidate whose held-out error ends this much (dB) above the base it started from is a
 /// failed fit (diverged, or fitted the training blocks' noise): reported, never ranked. A
 /// smaller loss is an ordinary, insignificant candidate.
-pub const FAILED_FIT_DB: f64 = 3.0;
+pub(crate) const FAILED_FIT_DB: f64 = 3.0;
 
 /// A screening leader explaining at least this fraction of the base's excess over noise,
 /// while no other candidate explains [`CONTENDER_EXPLAINED`] of it, is the only finalist
 /// (P4's Doppler explains all of the pressure's excess, the next 1 %: polishing the others
 /// cost a fifth of the diagnosis).
-pub const CLEAR_WINNER_EXPLAINED: f64 = 0.95;
+pub(crate) const CLEAR_WINNER_EXPLAINED: f64 = 0.95;
 
 /// A candidate explaining this fraction of the excess in the screening contests the leader
 /// and is polished with it.
-pub const CONTENDER_EXPLAINED: f64 = 0.5;
+pub(crate) const CONTENDER_EXPLAINED: f64 = 0.5;
 
 /// What a candidate does to the model.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -115,11 +117,11 @@ pub struct Candidate {
     /// Label for text ("Le(x)").
     pub label: String,
     /// Add or refit richer.
-    pub kind: CandidateKind,
+    pub(crate) kind: CandidateKind,
     /// Number of added parameters.
     pub added_params: usize,
     /// Held-out error per channel after adding and fitting, dB.
-    pub heldout: Vec<ChannelError>,
+    pub(crate) heldout: Vec<ChannelError>,
     /// Combined held-out error (mean of normalised powers over channels), dB.
     pub combined_db: f64,
     /// Held-out reduction vs the base over the channels that stand above their noise floor,
@@ -141,18 +143,18 @@ pub struct Candidate {
     pub fitted: Option<(Speaker, Strengths)>,
     #[serde(skip)]
     /// Its nuisance delays (samples, per channel).
-    pub delays_samples: Vec<f64>,
+    pub(crate) delays_samples: Vec<f64>,
 }
 
 /// The outcome of a diagnosis.
 #[derive(Clone, Debug, Serialize)]
 pub struct Diagnosis {
     /// Held-out error of the base model (every parameter it has refitted), per channel, dB.
-    pub base_heldout: Vec<ChannelError>,
+    pub(crate) base_heldout: Vec<ChannelError>,
     /// Combined held-out error of the base, dB.
     pub base_combined_db: f64,
     /// Noise floor per channel (re the channel RMS), dB, when estimable.
-    pub noise_floor: Vec<(Channel, Option<f64>)>,
+    pub(crate) noise_floor: Vec<(Output, Option<f64>)>,
     /// Combined noise floor, dB.
     pub noise_combined_db: f64,
     /// Candidates, best first.
@@ -166,11 +168,11 @@ pub struct Diagnosis {
     pub seconds: f64,
     #[serde(skip)]
     /// The base model after its refit.
-    pub base_fitted: Option<(Speaker, Strengths)>,
+    pub(crate) base_fitted: Option<(Speaker, Strengths)>,
 }
 
 /// Combined error: `10·log10(mean_c 10^(e_c/10))`.
-pub fn combine_db(errors: &[f64]) -> f64 {
+pub(crate) fn combine_db(errors: &[f64]) -> f64 {
     if errors.is_empty() {
         return f64::NAN;
     }
@@ -186,14 +188,14 @@ pub fn candidate_list(
     rec: &Recording,
 ) -> Vec<(Effect, CandidateKind)> {
     let present = params::present_effects(s, st);
-    let has = |c: Channel| rec.channel(c).is_some();
+    let has = |c: Output| rec.channel(c).is_some();
     let mut out = Vec::new();
     for e in Effect::ALL {
         let applicable = match e {
             Effect::L2 | Effect::R2 => s.has_l2r2(),
-            Effect::Doppler => has(Channel::Pressure),
+            Effect::Doppler => has(Output::Pressure),
             Effect::BoxCompression | Effect::Reluctance => s.has_effect_data(e),
-            Effect::LeCurrent => has(Channel::Current),
+            Effect::LeCurrent => has(Output::Current),
             _ => true,
         };
         if !applicable {
@@ -214,7 +216,7 @@ pub fn candidate_list(
 }
 
 /// Noise floor of each channel, from the silences of the voltage.
-pub fn noise_floors(rec: &Recording) -> Vec<(Channel, Option<f64>)> {
+pub fn noise_floors(rec: &Recording) -> Vec<(Output, Option<f64>)> {
     rec.channels
         .iter()
         .map(|(c, _)| *c)
@@ -249,7 +251,7 @@ fn heldout_errors(
 /// The channels (indices) whose base error stands more than `within_db` above their floor.
 fn channels_above_floor(
     base: &[ChannelError],
-    floors: &[(Channel, Option<f64>)],
+    floors: &[(Output, Option<f64>)],
     within_db: f64,
 ) -> Vec<usize> {
     base.iter()

@@ -2,7 +2,7 @@
 //! (start model → fitted → + effect 1 → …), as one table and one plot.
 
 use crate::compare::report::{svg_plot, Axes, Series};
-use crate::measurement::recording::Channel;
+use crate::engine::Output;
 use serde::Serialize;
 use std::fmt::Write;
 
@@ -10,9 +10,9 @@ use std::fmt::Write;
 #[derive(Clone, Debug, Serialize)]
 pub struct Step {
     /// What was done ("start model", "fitted (linear)", "+ Le(x)").
-    pub label: String,
+    pub(crate) label: String,
     /// Error per channel, dB.
-    pub errors: Vec<(Channel, f64)>,
+    pub(crate) errors: Vec<(Output, f64)>,
 }
 
 /// The steps of a story.
@@ -21,19 +21,19 @@ pub struct Story {
     /// In order.
     pub steps: Vec<Step>,
     /// Noise floor per channel, dB (what cannot be explained).
-    pub noise_floor: Vec<(Channel, Option<f64>)>,
+    pub noise_floor: Vec<(Output, Option<f64>)>,
 }
 
 impl Story {
     /// Append a step.
-    pub fn push(&mut self, label: impl Into<String>, errors: Vec<(Channel, f64)>) {
+    pub fn push(&mut self, label: impl Into<String>, errors: Vec<(Output, f64)>) {
         self.steps.push(Step {
             label: label.into(),
             errors,
         });
     }
 
-    fn channels(&self) -> Vec<Channel> {
+    fn channels(&self) -> Vec<Output> {
         let mut v = Vec::new();
         for s in &self.steps {
             for (c, _) in &s.errors {

@@ -25,13 +25,13 @@ pub struct ResidualLocation {
     /// Channel with the largest excess over its noise floor.
     pub channel: String,
     /// Its error over the whole recording, dB.
-    pub error_db: f64,
+    pub(crate) error_db: f64,
     /// The 1/3-octave bands holding most residual energy: (centre Hz, share dB).
     pub bands: Vec<(f64, f64)>,
     /// The level segment with the largest error: (V rms, error dB).
     pub worst_segment: Option<(f64, f64)>,
     /// The spectral component with the largest |predicted − measured| (name, f Hz, diff dB).
-    pub worst_component: Option<(String, f64, f64)>,
+    pub(crate) worst_component: Option<(String, f64, f64)>,
 }
 
 /// The judgement.
@@ -48,7 +48,7 @@ pub struct Verdict {
 }
 
 /// Locate the residual of `spk` on `rec`.
-pub fn locate_residual(
+pub(crate) fn locate_residual(
     rec: &Recording,
     spk: &Speaker,
     st: Strengths,
@@ -149,7 +149,7 @@ fn channel_with_largest_drop(base: &[ChannelError], cand: &Candidate) -> (String
 
 /// Judge a diagnosis (see the module docs of [`super`]).
 #[allow(clippy::too_many_arguments)]
-pub fn judge(
+pub(crate) fn judge(
     base: &[ChannelError],
     base_db: f64,
     noise_db: f64,

@@ -10,7 +10,7 @@
 /// `a·b + c`, fused when `FUSED` (callers set it only in code compiled with the `fma` target
 /// feature, where it lowers to one instruction; elsewhere it would be a slow library call).
 #[inline(always)]
-pub fn mul_add<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
+pub(crate) fn mul_add<const FUSED: bool>(a: f64, b: f64, c: f64) -> f64 {
     if FUSED {
         a.mul_add(b, c)
     } else {

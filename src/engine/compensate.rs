@@ -47,15 +47,15 @@ use crate::model::{Effect, Speaker, Strengths, EFFECT_COUNT, SPEED_OF_SOUND_M_S}
 
 /// How fast the blend toward the uncompensated drive returns once the amplifier's limits
 /// allow the full compensation again (ms).
-pub const LIMIT_RELEASE_MS: f64 = 5.0;
+pub(crate) const LIMIT_RELEASE_MS: f64 = 5.0;
 
 /// Ramp of a compensation strength or of [`Compensator::set_enabled`] (ms).
-pub const STRENGTH_RAMP_MS: f64 = 20.0;
+pub(crate) const STRENGTH_RAMP_MS: f64 = 20.0;
 
 /// Corner of the spring that keeps the Doppler warp's change of the desired displacement from
 /// drifting (Hz): far below the band where Doppler matters, so that there the change is the
 /// double integral of the warped acceleration.
-pub const DOPPLER_SPRING_HZ: f64 = 2.0;
+pub(crate) const DOPPLER_SPRING_HZ: f64 = 2.0;
 
 /// Largest current the compensator will ask for (A): beyond it the model is being asked for
 /// something no amplifier gives.
@@ -90,7 +90,7 @@ pub struct CompensateError {
     /// The setting (`effects`, `max_volts`, `max_amps`, or the text's item).
     pub field: String,
     /// What is wrong.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 fn bad(field: &str, reason: impl Into<String>) -> CompensateError {
@@ -164,7 +164,7 @@ impl CompensateSettings {
     }
 
     /// Refuses settings the compensator cannot honour, naming the setting.
-    pub fn validate(&self) -> Result<(), CompensateError> {
+    pub(crate) fn validate(&self) -> Result<(), CompensateError> {
         for (field, v) in [("max_volts", self.max_volts), ("max_amps", self.max_amps)] {
             if v.is_nan() || v <= 0.0 {
                 return Err(bad(field, format!("must be > 0, is {v}")));
@@ -351,11 +351,6 @@ impl Compensator {
     /// delay and one sample for the current's central difference.
     pub fn latency_samples(&self) -> usize {
         self.delay + 1
-    }
-
-    /// Internal steps per host sample (from the model's fastest eigenvalue).
-    pub fn substeps(&self) -> usize {
-        self.substeps
     }
 
     /// Host samples on which the amplifier's limits made the compensator give way (since the

@@ -31,14 +31,14 @@
 /// Proof that this CPU supports AVX2 and FMA (x86-64 only). Obtainable only from
 /// [`Avx2Fma::detect`]: the private field keeps safe code from constructing one.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Avx2Fma {
+pub(crate) struct Avx2Fma {
     _detected: (),
 }
 
 impl Avx2Fma {
     /// `Some` when the running CPU supports AVX2 and FMA; `None` on other CPUs and off
     /// x86-64.
-    pub fn detect() -> Option<Avx2Fma> {
+    pub(crate) fn detect() -> Option<Avx2Fma> {
         #[cfg(target_arch = "x86_64")]
         {
             let found = std::arch::is_x86_feature_detected!("avx2")

@@ -19,7 +19,7 @@ use super::stability::MAX_H_RHO;
 use crate::model::{Enclosure, Invalid, Speaker, SPEED_OF_SOUND_M_S};
 
 /// Largest oversampling factor the engine uses (see [`super::stability::required_factor`]).
-pub const MAX_FACTOR: u32 = 256;
+pub(crate) const MAX_FACTOR: u32 = 256;
 
 /// Resets after which an offline render gives up ([`crate::engine::render_checked`]).
 pub const OFFLINE_RESET_LIMIT: u32 = 8;
@@ -100,7 +100,7 @@ pub(crate) fn silence(input_len: usize, out: &mut [Frame]) {
 /// ([`super::stability::max_eigenvalue_per_s`]): that one may exceed the limit at currents
 /// and displacements a signal never reaches (a steep L(i) at ±10 A), where the guard is the
 /// right answer. The error names the parameter.
-pub fn check_integrable(speaker: &Speaker, sample_rate_hz: f64) -> Result<(), Invalid> {
+pub(crate) fn check_integrable(speaker: &Speaker, sample_rate_hz: f64) -> Result<(), Invalid> {
     let limit_per_s = MAX_H_RHO * f64::from(MAX_FACTOR) * sample_rate_hz;
     let (field, rate) = fastest_parameter(speaker);
     if rate <= limit_per_s {
@@ -120,7 +120,7 @@ pub fn check_integrable(speaker: &Speaker, sample_rate_hz: f64) -> Result<(), In
 /// model at rest: electrical `(Re·(1 + α·100 K) + R2)/Le` (the coil 100 K hot) and `R2/L2`,
 /// mechanical `√(Kms/Mms)` and `Rms/Mms`, thermal `1/(R_TV·C_TV)` and `1/(R_TM·C_TM)`, creep
 /// `K/R`, the box air spring `√(Sd²ρc²/(V·Mms))`. A NaN rate ranks first.
-pub fn fastest_parameter(s: &Speaker) -> (&'static str, f64) {
+pub(crate) fn fastest_parameter(s: &Speaker) -> (&'static str, f64) {
     let le = s.le.rest();
     let t = &s.thermal;
     let mut rates: Vec<(&'static str, f64)> = vec![

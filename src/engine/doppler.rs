@@ -13,12 +13,12 @@ use crate::model::{AIR_DENSITY_KG_M3, SPEED_OF_SOUND_M_S};
 
 /// Displacement (m) up to which the Doppler delay is honoured without the propagation delay;
 /// it sets the pressure path's small extra latency.
-pub const DOPPLER_GUARD_M: f64 = 0.03;
+pub(crate) const DOPPLER_GUARD_M: f64 = 0.03;
 
 /// The far-field pressure of paper eq. 4 at the internal rate: `q̇` through the constant
 /// delay `D0` shortened by the cone's excursion, `p = ρ/(2π·r) · q̇(t − D0 + s·x/c)`.
 #[derive(Clone, Debug)]
-pub struct Radiation {
+pub(crate) struct Radiation {
     line: DelayLine,
     /// Constant delay D0 (internal samples).
     base_delay: f64,
@@ -32,7 +32,7 @@ impl Radiation {
     /// The pressure at `mic_distance_m` (r, m) for a constant delay of `base_delay`
     /// internal samples at `internal_hz`; excursions up to [`DOPPLER_GUARD_M`] are honoured.
     /// Allocates.
-    pub fn new(base_delay: f64, internal_hz: f64, mic_distance_m: f64) -> Radiation {
+    pub(crate) fn new(base_delay: f64, internal_hz: f64, mic_distance_m: f64) -> Radiation {
         let samples_per_m = internal_hz / SPEED_OF_SOUND_M_S;
         let guard = DOPPLER_GUARD_M * samples_per_m;
         Radiation {
@@ -46,7 +46,7 @@ impl Radiation {
     /// Pushes this step's `q̇` (m³/s²) and returns the pressure (Pa) heard now, the cone at
     /// `x_m` with the Doppler effect at `strength` (0 = a fixed delay). Never allocates.
     #[inline(always)]
-    pub fn pressure(&mut self, q_dot: f64, x_m: f64, strength: f64) -> f64 {
+    pub(crate) fn pressure(&mut self, q_dot: f64, x_m: f64, strength: f64) -> f64 {
         self.line.push(q_dot);
         let x_doppler = (strength * x_m).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
         let delay = self.base_delay - x_doppler * self.samples_per_m;
@@ -54,19 +54,20 @@ impl Radiation {
     }
 
     /// Clears the memory of `q̇`. Never allocates.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.line.reset();
     }
 
     /// Largest delay (internal samples) the line holds.
-    pub fn max_delay(&self) -> f64 {
+    #[cfg(test)]
+    pub(crate) fn max_delay(&self) -> f64 {
         self.line.max_delay()
     }
 }
 
 /// Delay line for `q̇` (m³/s²) at the internal rate.
 #[derive(Clone, Debug)]
-pub struct DelayLine {
+pub(crate) struct DelayLine {
     buf: Vec<f64>,
     mask: usize,
     newest: usize,
@@ -74,7 +75,7 @@ pub struct DelayLine {
 
 impl DelayLine {
     /// A line able to delay by at least `max_delay_samples`. Allocates.
-    pub fn new(max_delay_samples: usize) -> DelayLine {
+    pub(crate) fn new(max_delay_samples: usize) -> DelayLine {
         let size = (max_delay_samples + 8).next_power_of_two();
         DelayLine {
             buf: vec![0.0; size],
@@ -84,26 +85,26 @@ impl DelayLine {
     }
 
     /// Largest delay (samples) that [`DelayLine::read`] honours.
-    pub fn max_delay(&self) -> f64 {
+    pub(crate) fn max_delay(&self) -> f64 {
         (self.buf.len() - 4) as f64
     }
 
     /// Clears the line.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.buf.iter_mut().for_each(|v| *v = 0.0);
         self.newest = 0;
     }
 
     /// Appends the newest sample.
     #[inline(always)]
-    pub fn push(&mut self, v: f64) {
+    pub(crate) fn push(&mut self, v: f64) {
         self.newest = (self.newest + 1) & self.mask;
         self.buf[self.newest] = v;
     }
 
     /// The signal `delay` samples before the newest one (clamped to `[1, max_delay]`).
     #[inline(always)]
-    pub fn read(&self, delay: f64) -> f64 {
+    pub(crate) fn read(&self, delay: f64) -> f64 {
         let d = if delay.is_finite() {
             delay.clamp(1.0, self.max_delay())
         } else {

@@ -46,49 +46,49 @@ pub mod idx {
     /// Voice-coil temperature rise ΔT_v (K).
     pub const TV: usize = 4;
     /// Magnet temperature rise ΔT_m (K).
-    pub const TM: usize = 5;
+    pub(crate) const TM: usize = 5;
     /// Box (band-pass: front chamber) compliance pressure (Pa).
-    pub const PB: usize = 6;
+    pub(crate) const PB: usize = 6;
     /// Port volume velocity (m³/s).
-    pub const QP: usize = 7;
+    pub(crate) const QP: usize = 7;
     /// Rear chamber pressure of a band-pass (Pa).
-    pub const PR: usize = 8;
+    pub(crate) const PR: usize = 8;
     /// First creep deflection (m); the others follow.
-    pub const C0: usize = 9;
+    pub(crate) const C0: usize = 9;
 }
 
 /// The state vector.
 pub type State = [f64; N_STATE];
 
 /// Number of columns of [`Plant::lut`].
-pub const CURVE_COLUMNS: usize = 6;
+pub(crate) const CURVE_COLUMNS: usize = 6;
 /// Column of each curve in [`Plant::lut`].
-pub mod col {
+pub(crate) mod col {
     /// Kms(x) (N/m).
-    pub const KMS: usize = 0;
+    pub(crate) const KMS: usize = 0;
     /// Le(x) (H).
-    pub const LE: usize = 1;
+    pub(crate) const LE: usize = 1;
     /// L2(x) (H).
-    pub const L2: usize = 2;
+    pub(crate) const L2: usize = 2;
     /// R2(x) (Ω).
-    pub const R2: usize = 3;
+    pub(crate) const R2: usize = 3;
     /// bf(x) (N/A²).
-    pub const BF: usize = 4;
+    pub(crate) const BF: usize = 4;
     /// Bl(x) (T·m), read here when the coil is not shifted.
-    pub const BL: usize = 5;
+    pub(crate) const BL: usize = 5;
 }
 
 /// One air chamber with cooked constants.
 #[derive(Clone, Copy, Debug)]
-pub struct ChamberK {
+pub(crate) struct ChamberK {
     /// 1/C_A (Pa/m³), with C_A = V/(ρc²).
-    pub inv_compliance: f64,
+    pub(crate) inv_compliance: f64,
     /// V (m³).
-    pub volume_m3: f64,
+    pub(crate) volume_m3: f64,
     /// 1/R_AL (m³/(Pa·s)); 0 = airtight.
-    pub leak_conductance: f64,
+    pub(crate) leak_conductance: f64,
     /// R_AB (Pa·s/m³).
-    pub absorption: f64,
+    pub(crate) absorption: f64,
 }
 
 impl ChamberK {
@@ -126,7 +126,7 @@ impl ChamberK {
 
 /// The acoustic load with cooked constants.
 #[derive(Clone, Copy, Debug)]
-pub enum Acoustic {
+pub(crate) enum Acoustic {
     /// Infinite baffle.
     Baffle,
     /// Sealed box behind the cone.
@@ -141,44 +141,42 @@ pub enum Acoustic {
 #[derive(Clone, Debug)]
 pub struct Plant {
     /// Re at ambient (Ω).
-    pub re_ohm: f64,
+    pub(crate) re_ohm: f64,
     /// 1/Mms (1/kg).
-    pub inv_mms: f64,
+    pub(crate) inv_mms: f64,
     /// Rms (N·s/m).
-    pub rms: f64,
+    pub(crate) rms: f64,
     /// Sd (m²).
-    pub sd_m2: f64,
+    pub(crate) sd_m2: f64,
     /// Rest values Kms(0) (N/m), Le(0) (H), L2(0) (H), R2(0) (Ω).
-    pub rest: [f64; 4],
+    pub(crate) rest: [f64; 4],
     /// Rest values of the tabulated columns in table order (Kms, Le, L2, R2, bf, Bl).
-    pub rest_curves: [f64; CURVE_COLUMNS],
+    pub(crate) rest_curves: [f64; CURVE_COLUMNS],
     /// Whether the L2 ∥ R2 branch exists.
-    pub has_l2r2: bool,
-    /// Whether bf(x) is non-zero anywhere.
-    pub has_bf: bool,
+    pub(crate) has_l2r2: bool,
     /// 1/R_TV, 1/C_TV, 1/R_TM, 1/C_TM, α.
-    pub thermal: [f64; 5],
+    pub(crate) thermal: [f64; 5],
     /// Creep elements (K, 1/R); unused ones have K = 0, 1/R = 0.
-    pub creep: [(f64, f64); MAX_CREEP_ELEMENTS],
+    pub(crate) creep: [(f64, f64); MAX_CREEP_ELEMENTS],
     /// Number of creep elements.
-    pub creep_count: usize,
+    pub(crate) creep_count: usize,
     /// The creep elements are Maxwell branches in parallel with Kms(x) (else Kelvin–Voigt
     /// elements in series with it), see [`crate::model::CreepForm`].
-    pub creep_parallel: bool,
+    pub(crate) creep_parallel: bool,
     /// Acoustic load.
-    pub acoustic: Acoustic,
+    pub(crate) acoustic: Acoustic,
     /// Static coil shift of the preset (m).
-    pub coil_shift_m: f64,
+    pub(crate) coil_shift_m: f64,
     /// Bl(x) tabulated for the audio thread, read at `x + shift` when the coil is shifted.
-    pub bl_lut: Lut<1>,
+    pub(crate) bl_lut: Lut<1>,
     /// Kms, Le, L2, R2, bf, Bl tabulated on one grid.
-    pub lut: Lut<CURVE_COLUMNS>,
+    pub(crate) lut: Lut<CURVE_COLUMNS>,
     /// Le(i) current law, if the speaker has one.
-    pub le_i: Option<CurrentLaw>,
+    pub(crate) le_i: Option<CurrentLaw>,
     /// How many leading state variables this configuration uses (the others stay 0): 6
     /// (x, v, i, i2, ΔT_v, ΔT_m) in a baffle, 7 sealed, 8 vented, 9 band-pass, 9 + n with n
     /// creep elements.
-    pub active_states: usize,
+    pub(crate) active_states: usize,
 }
 
 impl Plant {
@@ -206,7 +204,6 @@ impl Plant {
                 port.resistance_r_ap,
             ),
         };
-        let (bf_lo, bf_hi) = s.bf.min_max_in_range();
         Plant {
             re_ohm: s.re_ohm,
             inv_mms: 1.0 / s.mms_kg,
@@ -222,7 +219,6 @@ impl Plant {
                 s.bl.rest(),
             ],
             has_l2r2: s.has_l2r2(),
-            has_bf: bf_lo != 0.0 || bf_hi != 0.0 || !s.bf.is_constant(),
             thermal: [
                 1.0 / t.r_tv_k_per_w,
                 1.0 / t.c_tv_j_per_k,
@@ -260,26 +256,26 @@ impl Plant {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Controls {
     /// Strength of each effect in `[0, 1]`, indexed by [`Effect::index`].
-    pub strength: [f64; EFFECT_COUNT],
+    pub(crate) strength: [f64; EFFECT_COUNT],
     /// Total coil shift (preset + runtime) (m): Bl(x) is evaluated at `x + shift`.
-    pub coil_shift_m: f64,
+    pub(crate) coil_shift_m: f64,
     /// Rest values P(0) used when an effect is (partly) off.
-    pub bl_rest: f64,
+    pub(crate) bl_rest: f64,
     /// Kms(0) (N/m).
-    pub kms_rest: f64,
+    pub(crate) kms_rest: f64,
     /// Le(0) (H).
-    pub le_rest: f64,
+    pub(crate) le_rest: f64,
     /// L2(0) (H).
-    pub l2_rest: f64,
+    pub(crate) l2_rest: f64,
     /// R2(0) (Ω).
-    pub r2_rest: f64,
+    pub(crate) r2_rest: f64,
     /// Whether any effect reads the shared table (else its look-up is skipped: every blend
     /// then yields the rest value exactly).
-    pub curves_on: bool,
+    pub(crate) curves_on: bool,
     /// Whether Bl is read from the shared table's Bl(x) column (total coil shift exactly 0,
     /// so Bl is wanted at x like the other curves) rather than from [`Plant::bl_lut`] at
     /// `x + shift`: one look-up per stage instead of two.
-    pub bl_in_table: bool,
+    pub(crate) bl_in_table: bool,
 }
 
 impl Controls {

@@ -14,7 +14,7 @@ use super::lut::{CurrentLaw, Lut};
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
 /// A number type the state equations run on: one channel or several in lock step.
-pub trait Lane:
+pub(crate) trait Lane:
     Copy
     + Add<Output = Self>
     + Sub<Output = Self>
@@ -62,24 +62,24 @@ impl Lane for f64 {
 /// stays packed through the whole step), two `f64` elsewhere.
 #[derive(Clone, Copy, Debug)]
 #[repr(transparent)]
-pub struct F64x2(imp::Raw);
+pub(crate) struct F64x2(imp::Raw);
 
 impl F64x2 {
     /// Lane 0 from `a`, lane 1 from `b`.
     #[inline(always)]
-    pub fn new(a: f64, b: f64) -> F64x2 {
+    pub(crate) fn new(a: f64, b: f64) -> F64x2 {
         F64x2(imp::new(a, b))
     }
 
     /// Both lanes.
     #[inline(always)]
-    pub fn to_array(self) -> [f64; 2] {
+    pub(crate) fn to_array(self) -> [f64; 2] {
         imp::to_array(self.0)
     }
 
     /// Lane `lane` (0 or 1; any other value reads lane 1).
     #[inline(always)]
-    pub fn lane(self, lane: usize) -> f64 {
+    pub(crate) fn lane(self, lane: usize) -> f64 {
         self.to_array()[lane.min(1)]
     }
 }
@@ -157,53 +157,53 @@ impl Lane for F64x2 {
 mod imp {
     use std::arch::x86_64::*;
 
-    pub type Raw = __m128d;
+    pub(crate) type Raw = __m128d;
 
     #[inline(always)]
-    pub fn new(a: f64, b: f64) -> Raw {
+    pub(crate) fn new(a: f64, b: f64) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_set_pd(b, a) }
     }
     #[inline(always)]
-    pub fn splat(v: f64) -> Raw {
+    pub(crate) fn splat(v: f64) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_set1_pd(v) }
     }
     #[inline(always)]
-    pub fn to_array(v: Raw) -> [f64; 2] {
+    pub(crate) fn to_array(v: Raw) -> [f64; 2] {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { [_mm_cvtsd_f64(v), _mm_cvtsd_f64(_mm_unpackhi_pd(v, v))] }
     }
     #[inline(always)]
-    pub fn add(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn add(a: Raw, b: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_add_pd(a, b) }
     }
     #[inline(always)]
-    pub fn sub(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn sub(a: Raw, b: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_sub_pd(a, b) }
     }
     #[inline(always)]
-    pub fn mul(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn mul(a: Raw, b: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_mul_pd(a, b) }
     }
     #[inline(always)]
-    pub fn div(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn div(a: Raw, b: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_div_pd(a, b) }
     }
     /// Flips the sign bit, as scalar negation does.
     #[inline(always)]
-    pub fn neg(a: Raw) -> Raw {
+    pub(crate) fn neg(a: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe { _mm_xor_pd(a, _mm_set1_pd(-0.0)) }
     }
     /// [`f64::max`] per lane: a NaN lane of `a` gives `b`'s (`maxpd` returns its second
     /// operand when either is NaN), and a NaN lane of `b` gives `a`'s (the mask).
     #[inline(always)]
-    pub fn max(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn max(a: Raw, b: Raw) -> Raw {
         // SAFETY: SSE2 is part of every x86-64 CPU.
         unsafe {
             let m = _mm_max_pd(a, b);
@@ -213,7 +213,7 @@ mod imp {
     }
     /// `a·b + c` with one rounding.
     #[inline(always)]
-    pub fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
+    pub(crate) fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
         // SAFETY: only reached with `FUSED`, which is crate-private and set only inside
         // functions compiled for AVX2 + FMA that the processor calls through the
         // `cpu::Avx2Fma` it holds, i.e. on CPUs that have them.
@@ -224,46 +224,46 @@ mod imp {
 /// Two `f64` per value where there is no x86-64 SIMD.
 #[cfg(not(target_arch = "x86_64"))]
 mod imp {
-    pub type Raw = [f64; 2];
+    pub(crate) type Raw = [f64; 2];
 
     #[inline(always)]
-    pub fn new(a: f64, b: f64) -> Raw {
+    pub(crate) fn new(a: f64, b: f64) -> Raw {
         [a, b]
     }
     #[inline(always)]
-    pub fn splat(v: f64) -> Raw {
+    pub(crate) fn splat(v: f64) -> Raw {
         [v, v]
     }
     #[inline(always)]
-    pub fn to_array(v: Raw) -> [f64; 2] {
+    pub(crate) fn to_array(v: Raw) -> [f64; 2] {
         v
     }
     #[inline(always)]
-    pub fn add(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn add(a: Raw, b: Raw) -> Raw {
         [a[0] + b[0], a[1] + b[1]]
     }
     #[inline(always)]
-    pub fn sub(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn sub(a: Raw, b: Raw) -> Raw {
         [a[0] - b[0], a[1] - b[1]]
     }
     #[inline(always)]
-    pub fn mul(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn mul(a: Raw, b: Raw) -> Raw {
         [a[0] * b[0], a[1] * b[1]]
     }
     #[inline(always)]
-    pub fn div(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn div(a: Raw, b: Raw) -> Raw {
         [a[0] / b[0], a[1] / b[1]]
     }
     #[inline(always)]
-    pub fn neg(a: Raw) -> Raw {
+    pub(crate) fn neg(a: Raw) -> Raw {
         [-a[0], -a[1]]
     }
     #[inline(always)]
-    pub fn max(a: Raw, b: Raw) -> Raw {
+    pub(crate) fn max(a: Raw, b: Raw) -> Raw {
         [a[0].max(b[0]), a[1].max(b[1])]
     }
     #[inline(always)]
-    pub fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
+    pub(crate) fn fused_mul_add(a: Raw, b: Raw, c: Raw) -> Raw {
         [a[0].mul_add(b[0], c[0]), a[1].mul_add(b[1], c[1])]
     }
 }

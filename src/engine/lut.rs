@@ -13,7 +13,7 @@ use super::arith::mul_add;
 use crate::model::Curve;
 
 /// Number of grid intervals.
-pub const LUT_INTERVALS: usize = 1024;
+pub(crate) const LUT_INTERVALS: usize = 1024;
 
 /// The cubic of every curve on one grid interval, in the local coordinate `t ∈ [0, 1]`:
 /// value `a0 + t·(a1 + t·(a2 + t·a3))`, slope per metre `b0 + t·(b1 + t·b2)`. Stored
@@ -26,10 +26,9 @@ struct Cell<const C: usize> {
 
 /// `C` curves on one grid.
 #[derive(Clone, Debug)]
-pub struct Lut<const C: usize> {
+pub(crate) struct Lut<const C: usize> {
     x0: f64,
     x1: f64,
-    h: f64,
     inv_h: f64,
     /// The Hermite cubic of each interval (knot values and slopes of the exact curves).
     cells: Box<[Cell<C>; LUT_INTERVALS]>,
@@ -39,7 +38,7 @@ pub struct Lut<const C: usize> {
 impl<const C: usize> Lut<C> {
     /// Tabulates `curves` over the union of their data ranges (±20 mm when all are constant).
     /// Allocates.
-    pub fn new(curves: [&Curve; C]) -> Lut<C> {
+    pub(crate) fn new(curves: [&Curve; C]) -> Lut<C> {
         let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
         for c in &curves {
             let (a, b) = c.range_m();
@@ -98,7 +97,6 @@ impl<const C: usize> Lut<C> {
         Lut {
             x0: lo,
             x1: hi,
-            h,
             inv_h,
             cells,
             curves: curves.iter().map(|c| (*c).clone()).collect(),
@@ -107,7 +105,7 @@ impl<const C: usize> Lut<C> {
 
     /// Values and slopes (unit per metre) of every curve at `x_m`.
     #[inline(always)]
-    pub fn eval(&self, x_m: f64) -> ([f64; C], [f64; C]) {
+    pub(crate) fn eval(&self, x_m: f64) -> ([f64; C], [f64; C]) {
         self.eval_with::<false>(x_m)
     }
 
@@ -141,11 +139,6 @@ impl<const C: usize> Lut<C> {
             d[j] = mul_add::<FUSED>(t, mul_add::<FUSED>(t, b2[j], b1[j]), b0[j]);
         }
         (v, d)
-    }
-
-    /// Grid spacing (m).
-    pub fn step_m(&self) -> f64 {
-        self.h
     }
 }
 
@@ -189,7 +182,7 @@ mod tests {
 /// inductance `∂ψ/∂i = Le(x)·(g + i·g')`, the co-energy `W' = Le(x)·G(i)` and the reluctance
 /// force `∂W'/∂x = Le'(x)·G(i)`.
 #[derive(Clone, Debug)]
-pub struct CurrentLaw {
+pub(crate) struct CurrentLaw {
     lo: f64,
     hi: f64,
     inv_h: f64,
@@ -214,11 +207,11 @@ struct CurrentCell {
 }
 
 /// Intervals of the current grid.
-pub const CURRENT_INTERVALS: usize = 512;
+pub(crate) const CURRENT_INTERVALS: usize = 512;
 
 impl CurrentLaw {
     /// Tabulates `curve` (over current, A) on its range. Allocates.
-    pub fn new(curve: &Curve) -> CurrentLaw {
+    pub(crate) fn new(curve: &Curve) -> CurrentLaw {
         let (lo, hi) = curve.range_m();
         let (lo, hi) = if lo.is_finite() && hi.is_finite() && lo < hi {
             (lo, hi)
@@ -262,7 +255,7 @@ impl CurrentLaw {
 
     /// `(g, dg/di, G)` at current `i_a`. Never allocates or panics.
     #[inline(always)]
-    pub fn eval(&self, i_a: f64) -> (f64, f64, f64) {
+    pub(crate) fn eval(&self, i_a: f64) -> (f64, f64, f64) {
         if i_a.is_nan() {
             return (f64::NAN, f64::NAN, f64::NAN);
         }

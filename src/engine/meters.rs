@@ -13,11 +13,11 @@ use atomic_float::AtomicF32;
 use std::sync::atomic::{AtomicBool, AtomicU32, AtomicU64, Ordering};
 
 /// Release time of the peak meter (s).
-pub const PEAK_RELEASE_S: f64 = 3.0;
+pub(crate) const PEAK_RELEASE_S: f64 = 3.0;
 /// Time constant of each DC low-pass stage (s).
-pub const DC_TIME_CONSTANT_S: f64 = 0.2;
+pub(crate) const DC_TIME_CONSTANT_S: f64 = 0.2;
 /// Averaging time of the RMS current (s).
-pub const RMS_TIME_CONSTANT_S: f64 = 0.3;
+pub(crate) const RMS_TIME_CONSTANT_S: f64 = 0.3;
 
 /// Meter values shared with other threads.
 #[derive(Debug, Default)]

@@ -9,20 +9,20 @@
 
 pub(crate) mod arith;
 pub mod compensate;
-pub mod cpu;
+pub(crate) mod cpu;
 pub mod divergence;
-pub mod doppler;
+pub(crate) mod doppler;
 pub mod dynamics;
 pub mod integrator;
 pub(crate) mod lanes;
-pub mod lut;
-pub mod meters;
-pub mod oversample;
-pub mod processor;
+pub(crate) mod lut;
+pub(crate) mod meters;
+pub(crate) mod oversample;
+pub(crate) mod processor;
 pub mod protect;
-pub mod render;
-pub mod smoothing;
-pub mod stability;
+pub(crate) mod render;
+pub(crate) mod smoothing;
+pub(crate) mod stability;
 pub mod stage;
 
 pub use divergence::Divergence;
@@ -30,7 +30,5 @@ pub use meters::Meters;
 pub use processor::{
     process_pair, EngineError, Frame, Output, Oversampling, Processor, ProcessorConfig,
 };
-pub use render::{
-    check_drive, render_checked, render_offline, render_stream, render_until, render_with,
-    STREAM_BLOCK,
-};
+pub use render::{check_drive, render_offline, render_stream, STREAM_BLOCK};
+pub(crate) use render::{render_checked, render_until};

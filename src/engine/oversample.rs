@@ -18,11 +18,11 @@
 use super::arith::mul_add;
 
 /// Taps per polyphase branch of the upsampler (even: integer host-sample delay).
-pub const UP_TAPS_PER_PHASE: usize = 32;
+pub(crate) const UP_TAPS_PER_PHASE: usize = 32;
 /// Taps per host sample of the decimator (even: integer host-sample delay).
-pub const DOWN_TAPS_PER_PHASE: usize = 64;
+pub(crate) const DOWN_TAPS_PER_PHASE: usize = 64;
 /// Stopband attenuation of both filters (dB).
-pub const ATTENUATION_DB: f64 = 100.0;
+pub(crate) const ATTENUATION_DB: f64 = 100.0;
 
 /// Modified Bessel function of the first kind, order 0 (power series).
 fn bessel_i0(x: f64) -> f64 {
@@ -41,7 +41,7 @@ fn bessel_i0(x: f64) -> f64 {
 
 /// Kaiser-windowed sinc low-pass, `taps` long (odd), cutoff `cutoff` as a fraction of the
 /// filter's sample rate, DC gain `gain`.
-pub fn kaiser_lowpass(taps: usize, cutoff: f64, attenuation_db: f64, gain: f64) -> Vec<f64> {
+pub(crate) fn kaiser_lowpass(taps: usize, cutoff: f64, attenuation_db: f64, gain: f64) -> Vec<f64> {
     let beta = if attenuation_db > 50.0 {
         0.1102 * (attenuation_db - 8.7)
     } else {
@@ -73,7 +73,7 @@ pub fn kaiser_lowpass(taps: usize, cutoff: f64, attenuation_db: f64, gain: f64) 
 /// interpolated signal at time `n/fs + j/(ratio·fs)`, delayed by `UP_TAPS_PER_PHASE/2` host
 /// samples.
 #[derive(Clone, Debug)]
-pub struct Upsampler {
+pub(crate) struct Upsampler {
     ratio: usize,
     /// `coeffs[k·ratio + j]` = h[k·ratio + j]: the taps of every phase for history sample `k`
     /// side by side (padded to `ratio·UP_WINDOW`), so one history sample feeds all phases.
@@ -144,7 +144,7 @@ fn up_dispatch<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], 
 
 impl Upsampler {
     /// A new upsampler by `ratio` (≥ 1). Allocates.
-    pub fn new(ratio: usize) -> Upsampler {
+    pub(crate) fn new(ratio: usize) -> Upsampler {
         let taps = ratio * UP_TAPS_PER_PHASE + 1;
         let mut coeffs = kaiser_lowpass(taps, 0.5 / ratio as f64, ATTENUATION_DB, ratio as f64);
         coeffs.resize(ratio * UP_WINDOW, 0.0);
@@ -157,15 +157,16 @@ impl Upsampler {
     }
 
     /// Clears the history (never allocates).
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.history.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
     }
 
     /// Pushes one host sample and writes `ratio` interpolated samples into `out`
     /// (`out.len() >= ratio`). Never allocates.
+    #[cfg(test)]
     #[inline(always)]
-    pub fn push(&mut self, sample: f64, out: &mut [f64]) {
+    pub(crate) fn push(&mut self, sample: f64, out: &mut [f64]) {
         self.push_with::<false>(sample, out);
     }
 
@@ -187,7 +188,7 @@ impl Upsampler {
 }
 
 /// Number of channels the decimator filters together.
-pub const DECIMATED_CHANNELS: usize = 4;
+pub(crate) const DECIMATED_CHANNELS: usize = 4;
 
 /// A frame of the decimated channels.
 type Channels = [f64; DECIMATED_CHANNELS];
@@ -243,7 +244,7 @@ mod avx2 {
     /// phases 0, 1 and lanes 2, 3 the odd sums, so one multiply-add takes a pair of history
     /// samples (their four coefficients are contiguous).
     #[inline(always)]
-    pub fn up_kernel_2(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+    pub(crate) fn up_kernel_2(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
         let (c, w, out) = (
             &coeffs[..2 * UP_WINDOW],
             &window[..UP_WINDOW],
@@ -275,7 +276,7 @@ mod avx2 {
 
     /// [`super::up_kernel`]`::<4, true>`.
     #[inline(always)]
-    pub fn up_kernel_4(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
+    pub(crate) fn up_kernel_4(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
         let (c, w, out) = (
             &coeffs[..4 * UP_WINDOW],
             &window[..UP_WINDOW],
@@ -305,7 +306,7 @@ mod avx2 {
 
     /// [`super::dot`]`::<true>`: sums `l = 4q + j` live in lane `j` of register `q`.
     #[inline(always)]
-    pub fn dot(taps: &[f64], window: &[f64]) -> f64 {
+    pub(crate) fn dot(taps: &[f64], window: &[f64]) -> f64 {
         const _: () = assert!(super::DOT_LANES == 16);
         let n = taps.len().min(window.len()) / DOT_LANES * DOT_LANES;
         let (t, w) = (&taps[..n], &window[..n]);
@@ -338,7 +339,7 @@ mod avx2 {
 /// change and nothing to remove, so the decimator is a pure delay of the same length
 /// (`DOWN_TAPS_PER_PHASE/2` samples).
 #[derive(Clone, Debug)]
-pub struct Decimator {
+pub(crate) struct Decimator {
     /// h[0..L] of the length-L filter, zero-padded to `len`, a multiple of [`DOT_LANES`].
     taps: Vec<f64>,
     /// Padded filter length.
@@ -355,7 +356,7 @@ pub struct Decimator {
 
 impl Decimator {
     /// A new decimator by `factor` (≥ 1). Allocates.
-    pub fn new(factor: usize) -> Decimator {
+    pub(crate) fn new(factor: usize) -> Decimator {
         let taps_len = factor * DOWN_TAPS_PER_PHASE + 1;
         let mut taps = kaiser_lowpass(taps_len, 0.45 / factor as f64, ATTENUATION_DB, 1.0);
         let len = taps_len.div_ceil(DOT_LANES) * DOT_LANES;
@@ -371,14 +372,14 @@ impl Decimator {
     }
 
     /// Clears the history (never allocates).
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.history.iter_mut().for_each(|v| *v = 0.0);
         self.pos = 0;
     }
 
     /// Pushes one internal-rate frame. Never allocates.
     #[inline]
-    pub fn push(&mut self, frame: Channels) {
+    pub(crate) fn push(&mut self, frame: Channels) {
         self.pos = if self.pos == 0 {
             self.len - 1
         } else {
@@ -393,15 +394,17 @@ impl Decimator {
     }
 
     /// The filtered value at the newest pushed frame. Never allocates.
+    #[cfg(test)]
     #[inline]
-    pub fn output(&self) -> Channels {
+    pub(crate) fn output(&self) -> Channels {
         self.output_masked([true; DECIMATED_CHANNELS])
     }
 
     /// Like [`Decimator::output`], computing only the channels whose `mask` entry is true
     /// (the others are 0). Never allocates.
+    #[cfg(test)]
     #[inline(always)]
-    pub fn output_masked(&self, mask: [bool; DECIMATED_CHANNELS]) -> Channels {
+    pub(crate) fn output_masked(&self, mask: [bool; DECIMATED_CHANNELS]) -> Channels {
         self.output_masked_with::<false>(mask)
     }
 

@@ -27,16 +27,16 @@ use crate::model::{Effect, Invalid, Speaker, Strengths, EFFECT_COUNT, SPEED_OF_S
 use std::fmt;
 use std::sync::Arc;
 
-pub use super::doppler::DOPPLER_GUARD_M;
+pub(crate) use super::doppler::DOPPLER_GUARD_M;
 /// Internal rate that `Oversampling::Auto` reaches at least (Hz).
-pub const AUTO_MIN_INTERNAL_RATE_HZ: f64 = 88_000.0;
+pub(crate) const AUTO_MIN_INTERNAL_RATE_HZ: f64 = 88_000.0;
 
 /// |x| (m), |i| (A), |ΔT| (K) beyond which the state is taken as divergent.
 const ABSURD_X_M: f64 = 0.5;
 const ABSURD_I_A: f64 = 1.0e4;
 const ABSURD_T_K: f64 = 1.0e4;
 /// Largest drive voltage passed to the model (V); beyond it the input is clipped.
-pub const MAX_VOLTS: f64 = 1.0e5;
+pub(crate) const MAX_VOLTS: f64 = 1.0e5;
 
 /// How the internal rate is chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -153,16 +153,49 @@ const CH_P: usize = 3;
 
 /// The band-limited outputs a processor can compute (voltage and temperature rise are always
 /// there: the first is the input delayed, the second varies slowly and is delayed unfiltered).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// The same type names the response channels of a measurement
+/// (`measurement::Recording::channels`), which are what the engine predicts; the serde names
+/// are the variant names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 pub enum Output {
-    /// `Frame::current`.
+    /// `Frame::current`, A.
     Current,
-    /// `Frame::displacement`.
+    /// `Frame::displacement`, m.
     Displacement,
-    /// `Frame::velocity`.
+    /// `Frame::velocity`, m/s.
     Velocity,
-    /// `Frame::pressure`.
+    /// `Frame::pressure`, Pa.
     Pressure,
+}
+
+impl Output {
+    /// Every output, in report order.
+    pub const ALL: [Output; 4] = [
+        Output::Current,
+        Output::Displacement,
+        Output::Velocity,
+        Output::Pressure,
+    ];
+
+    /// This output's sample in an engine frame.
+    pub fn of(self, f: &Frame) -> f64 {
+        match self {
+            Output::Current => f.current,
+            Output::Displacement => f.displacement,
+            Output::Velocity => f.velocity,
+            Output::Pressure => f.pressure,
+        }
+    }
+
+    /// SI unit.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Output::Current => "A",
+            Output::Displacement => "m",
+            Output::Velocity => "m/s",
+            Output::Pressure => "Pa",
+        }
+    }
 }
 
 /// A fixed delay of host-rate samples (FIFO). Never allocates after construction.
@@ -392,7 +425,7 @@ impl Processor {
     }
 
     /// Host sample rate (Hz).
-    pub fn sample_rate_hz(&self) -> f64 {
+    pub(crate) fn sample_rate_hz(&self) -> f64 {
         self.sample_rate_hz
     }
 

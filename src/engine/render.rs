@@ -48,7 +48,7 @@ pub fn check_drive(volts: &[f32]) -> Result<(), EngineError> {
 /// [`OFFLINE_RESET_LIMIT`] resets ([`Processor::set_divergence_limit`], set here), the render
 /// stops after the first block of [`STREAM_BLOCK`] samples with a reset, and the error says in which
 /// interval of the drive the first reset lies. Allocates the output.
-pub fn render_checked(p: &mut Processor, volts: &[f32]) -> Result<Vec<Frame>, EngineError> {
+pub(crate) fn render_checked(p: &mut Processor, volts: &[f32]) -> Result<Vec<Frame>, EngineError> {
     check_drive(volts)?;
     p.set_divergence_limit(Some(OFFLINE_RESET_LIMIT));
     let before = p.meters().divergence_count();
@@ -70,15 +70,9 @@ pub fn render_checked(p: &mut Processor, volts: &[f32]) -> Result<Vec<Frame>, En
 }
 
 /// Renders `volts` through an existing processor (its controls as they are, drive gain
-/// applied), latency compensated. Allocates the output.
-pub fn render_with(p: &mut Processor, volts: &[f32]) -> Vec<Frame> {
-    render_until(p, volts, |_| false).unwrap_or_default()
-}
-
-/// Like [`render_with`], but asks `stop` after every block of [`STREAM_BLOCK`] samples and
-/// returns `None` as soon as it says yes (e.g. a fitter abandoning an unphysical trial on the
+/// applied), latency compensated, asking `stop` after every block of [`STREAM_BLOCK`] samples; returns `None` as soon as it says yes (e.g. a fitter abandoning an unphysical trial on the
 /// first divergence: `|p| p.meters().divergence_count() > 0`).
-pub fn render_until(
+pub(crate) fn render_until(
     p: &mut Processor,
     volts: &[f32],
     mut stop: impl FnMut(&Processor) -> bool,

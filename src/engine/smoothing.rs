@@ -6,7 +6,7 @@
 
 /// A linear ramp towards a target.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Smoother {
+pub(crate) struct Smoother {
     value: f64,
     target: f64,
     step: f64,
@@ -16,7 +16,7 @@ pub struct Smoother {
 
 impl Smoother {
     /// A smoother at `value`, ramping over `ramp_samples` samples (0 = jump).
-    pub fn new(value: f64, ramp_samples: u32) -> Smoother {
+    pub(crate) fn new(value: f64, ramp_samples: u32) -> Smoother {
         Smoother {
             value,
             target: value,
@@ -27,7 +27,7 @@ impl Smoother {
     }
 
     /// Sets a new target; ignored if NaN.
-    pub fn set_target(&mut self, target: f64) {
+    pub(crate) fn set_target(&mut self, target: f64) {
         if target.is_nan() || target == self.target {
             return;
         }
@@ -42,37 +42,37 @@ impl Smoother {
     }
 
     /// Jumps to the target.
-    pub fn snap(&mut self) {
+    pub(crate) fn snap(&mut self) {
         self.value = self.target;
         self.remaining = 0;
     }
 
     /// Whether a ramp is under way.
     #[inline]
-    pub fn is_smoothing(&self) -> bool {
+    pub(crate) fn is_smoothing(&self) -> bool {
         self.remaining > 0
     }
 
     /// Current value.
     #[inline]
-    pub fn value(&self) -> f64 {
+    pub(crate) fn value(&self) -> f64 {
         self.value
     }
 
     /// The target.
-    pub fn target(&self) -> f64 {
+    pub(crate) fn target(&self) -> f64 {
         self.target
     }
 
     /// Advances one sample and returns the new value.
     #[inline]
-    pub fn next_value(&mut self) -> f64 {
+    pub(crate) fn next_value(&mut self) -> f64 {
         self.next_step(1)
     }
 
     /// Advances `n` samples at once and returns the new value.
     #[inline]
-    pub fn next_step(&mut self, n: u32) -> f64 {
+    pub(crate) fn next_step(&mut self, n: u32) -> f64 {
         if self.remaining == 0 {
             return self.value;
         }

@@ -10,11 +10,11 @@ use super::dynamics::{derivative, idx, Controls, Plant, State, N_STATE};
 use nalgebra::SMatrix;
 
 /// Largest `h·ρ` we accept for RK4.
-pub const MAX_H_RHO: f64 = 2.0;
+pub(crate) const MAX_H_RHO: f64 = 2.0;
 
 /// The largest eigenvalue magnitude (1/s) of the linearised model over the displacement range,
 /// with every effect at full strength and the coil 100 K hot (hot coil: larger Re).
-pub fn max_eigenvalue_per_s(plant: &Plant, controls: &Controls, range_m: (f64, f64)) -> f64 {
+pub(crate) fn max_eigenvalue_per_s(plant: &Plant, controls: &Controls, range_m: (f64, f64)) -> f64 {
     let (lo, hi) = (
         if range_m.0.is_finite() {
             range_m.0
@@ -77,7 +77,7 @@ fn jacobian(plant: &Plant, c: &Controls, z: &State) -> SMatrix<f64, N_STATE, N_S
 
 /// The smallest power-of-two oversampling factor (≥ `min_factor`) for which RK4 at
 /// `factor · sample_rate_hz` has `h·ρ ≤ MAX_H_RHO`; capped at 256.
-pub fn required_factor(rho_per_s: f64, sample_rate_hz: f64, min_factor: u32) -> u32 {
+pub(crate) fn required_factor(rho_per_s: f64, sample_rate_hz: f64, min_factor: u32) -> u32 {
     let mut m = min_factor.max(1).next_power_of_two();
     while m < 256 && rho_per_s / (m as f64 * sample_rate_hz) > MAX_H_RHO {
         m *= 2;

@@ -12,16 +12,17 @@
 //! after. Curves stay physical (Bl, Kms, Le > 5 % of rest over the range);
 //! a result that is not is refused with [`FitError::Unphysical`].
 
-pub mod excerpt;
+pub(crate) mod excerpt;
 
 pub mod objective;
 pub mod params;
 pub mod preset_out;
 
 use crate::compare::{segment, SegmentOptions};
+use crate::engine::Output;
 use crate::engine::{EngineError, Oversampling, ProcessorConfig};
 use crate::lm;
-use crate::measurement::recording::{Channel, Mask, Recording};
+use crate::measurement::recording::{Mask, Recording};
 use crate::model::{Effect, Speaker, Strengths};
 use objective::Objective;
 use params::{CurveId, Param, ParamMap, Scalar};
@@ -137,7 +138,7 @@ pub struct ParamReport {
 #[derive(Clone, Debug, Serialize)]
 pub struct ChannelError {
     /// Channel.
-    pub channel: Channel,
+    pub channel: Output,
     /// Normalised RMS error, dB.
     pub error_db: f64,
 }
@@ -156,12 +157,12 @@ pub struct StageReport {
     /// Residual evaluations.
     pub evaluations: usize,
     /// Jacobians.
-    pub jacobians: usize,
+    pub(crate) jacobians: usize,
     /// Optimiser's termination.
     pub termination: String,
     /// The optimiser's own convergence tests stopped it (not a budget), and its result was
     /// kept: fitting on from here gains less than the tolerance.
-    pub settled: bool,
+    pub(crate) settled: bool,
     /// Wall time, s.
     pub seconds: f64,
 }
@@ -174,7 +175,7 @@ pub struct FitResult {
     /// Its strengths.
     pub strengths: Strengths,
     /// Nuisance delays per channel (s) and gains, in recording order.
-    pub nuisance: Vec<(Channel, f64, f64)>,
+    pub nuisance: Vec<(Output, f64, f64)>,
     /// Stage reports.
     pub stages: Vec<StageReport>,
     /// Error of the fitted model on all data with the nuisances (delays, gains) removed:
@@ -213,12 +214,12 @@ pub fn linear_params(s: &Speaker, rec: &Recording) -> Vec<Param> {
         Param::LogScale(Scalar::Rms),
         Param::LogScale(Scalar::Rest(CurveId::Le)),
     ];
-    if rec.channels.iter().any(|(c, _)| *c != Channel::Current) {
+    if rec.channels.iter().any(|(c, _)| *c != Output::Current) {
         p.push(Param::LogScale(Scalar::Mms));
     }
     // The pressure scales with Sd (a datasheet's Sd is a few percent off, more than a
     // microphone's calibration tolerance).
-    if rec.channel(Channel::Pressure).is_some() {
+    if rec.channel(Output::Pressure).is_some() {
         p.push(Param::LogScale(Scalar::Sd));
     }
     if s.has_l2r2() {
@@ -239,7 +240,7 @@ pub fn covered_range(
     let x = excursion_trace(s, st, rec, cfg)?;
     let lo = x.iter().cloned().fold(0.0, f64::min);
     let hi = x.iter().cloned().fold(0.0, f64::max);
-    let i_peak = match rec.channel(Channel::Current) {
+    let i_peak = match rec.channel(Output::Current) {
         Some(c) => c.iter().fold(0.0f64, |a, v| a.max(v.abs())),
         None => 1.0,
     };
@@ -251,13 +252,13 @@ pub fn covered_range(
 
 /// The excursion over the recording (m): the measured displacement when
 /// present, else a simulation of `s`.
-pub fn excursion_trace(
+pub(crate) fn excursion_trace(
     s: &Speaker,
     st: Strengths,
     rec: &Recording,
     cfg: &ProcessorConfig,
 ) -> Result<Vec<f64>, FitError> {
-    Ok(match rec.channel(Channel::Displacement) {
+    Ok(match rec.channel(Output::Displacement) {
         Some(d) => d.to_vec(),
         None => {
             crate::engine::render_offline(&rec.speaker_at_setup(s), cfg, st, &rec.voltage_f32())?
@@ -270,16 +271,16 @@ pub fn excursion_trace(
 
 /// Shortest recording a fit accepts, s: a few periods of a woofer's resonance plus the
 /// settling of its start transient.
-pub const MIN_DURATION_S: f64 = 0.25;
+pub(crate) const MIN_DURATION_S: f64 = 0.25;
 
 /// A response channel must stand this far above its noise floor, dB.
-pub const MIN_SIGNAL_TO_NOISE_DB: f64 = 10.0;
+pub(crate) const MIN_SIGNAL_TO_NOISE_DB: f64 = 10.0;
 
 /// Refuses data that cannot identify a model, naming the reason: shorter than
 /// [`MIN_DURATION_S`], a voltage that is zero (no drive), a response channel that is zero
 /// everywhere or stands less than [`MIN_SIGNAL_TO_NOISE_DB`] above its own noise (silence),
 /// non-finite samples.
-pub fn check_data(rec: &Recording) -> Result<(), FitError> {
+pub(crate) fn check_data(rec: &Recording) -> Result<(), FitError> {
     let bad = |m: String| Err(FitError::Measurement(format!("{}: {m}", rec.origin)));
     let duration = rec.len() as f64 / rec.sample_rate_hz;
     if duration.is_nan() || duration < MIN_DURATION_S {
@@ -349,41 +350,39 @@ pub fn small_signal_mask(rec: &Recording, mask: &Mask) -> Option<Mask> {
 
 /// The result of one stage.
 #[derive(Clone, Debug)]
-pub struct StageOutcome {
+pub(crate) struct StageOutcome {
     /// The fitted speaker.
-    pub speaker: Speaker,
+    pub(crate) speaker: Speaker,
     /// Nuisance delays (samples) per channel.
-    pub delays_samples: Vec<f64>,
+    pub(crate) delays_samples: Vec<f64>,
     /// Gains per channel.
-    pub gains: Vec<f64>,
+    pub(crate) gains: Vec<f64>,
     /// The report.
-    pub report: StageReport,
+    pub(crate) report: StageReport,
 }
 
 /// The nuisance delays at the start of a stage.
 #[derive(Clone, Copy, Debug)]
-pub enum Delays<'a> {
+pub(crate) enum Delays<'a> {
     /// Estimate them from the start model (when [`FitOptions::estimate_delay`]), then fit them.
     Estimate,
     /// Start from these (samples, per channel) and fit them (when estimating delays).
     Start(&'a [f64]),
-    /// Hold these fixed.
-    Fixed(&'a [f64]),
 }
 
 /// How a stage starts: its delays, and its error before (when the caller
 /// knows it, e.g. the previous stage's error after; saves a simulation).
 #[derive(Clone, Copy, Debug)]
-pub struct StageStart<'a> {
+pub(crate) struct StageStart<'a> {
     /// Delays.
-    pub delays: Delays<'a>,
+    pub(crate) delays: Delays<'a>,
     /// Error before the stage, as reported.
-    pub before: Option<&'a [ChannelError]>,
+    pub(crate) before: Option<&'a [ChannelError]>,
 }
 
 impl StageStart<'_> {
     /// Estimate the delays, compute the error before.
-    pub const ESTIMATE: StageStart<'static> = StageStart {
+    pub(crate) const ESTIMATE: StageStart<'static> = StageStart {
         delays: Delays::Estimate,
         before: None,
     };
@@ -439,7 +438,7 @@ pub const START_SPREAD: f64 = 1.25;
 
 /// A cheap start replaces the input only when its cost is below this fraction of the
 /// input's (its error at least 3 dB lower): a gross error of the prior, not a nuance.
-pub const START_COST_RATIO: f64 = 0.5;
+pub(crate) const START_COST_RATIO: f64 = 0.5;
 
 /// Cheap multiple starts (issue 11 item 1): the input, and the input with one of Bl, Kms and
 /// Mms (the three that place the resonance and its damping, and the least sure numbers of a
@@ -501,7 +500,7 @@ pub fn best_linear_start(
 /// configuration. The iterations use the cheap configuration when it agrees with the
 /// default one well below the noise floor at the start.
 #[allow(clippy::too_many_arguments)]
-pub fn fit_stage(
+pub(crate) fn fit_stage(
     stage: &str,
     map: &ParamMap,
     rec: &Recording,
@@ -519,7 +518,6 @@ pub fn fit_stage(
     let p0 = map.start_vector();
     let report_obj = Objective::new(map, rec, mask, full_cfg, opts);
     let (delays, fit_delays) = match start.delays {
-        Delays::Fixed(d) => (d.to_vec(), false),
         Delays::Start(d) => (d.to_vec(), opts.estimate_delay),
         Delays::Estimate if opts.estimate_delay => {
             let mut o = Objective::new(map, rec, mask, iter_cfg, opts);
@@ -625,7 +623,7 @@ pub fn fit_stage(
 }
 
 /// Check the physical constraints of a fitted model over `range_m`.
-pub fn check_physical(s: &Speaker, range_m: (f64, f64)) -> Result<(), FitError> {
+pub(crate) fn check_physical(s: &Speaker, range_m: (f64, f64)) -> Result<(), FitError> {
     s.validate()
         .map_err(|e| FitError::Unphysical(e.to_string()))?;
     for (name, c) in [("Bl", &s.bl), ("Kms", &s.kms)] {
@@ -646,7 +644,7 @@ pub fn check_physical(s: &Speaker, range_m: (f64, f64)) -> Result<(), FitError> 
 /// The ends (sample index, exclusive) of the recording's levels in time order: a new level
 /// starts at a segment louder by [`LEVEL_STEP`] than every one before it. The last end is
 /// the recording's length.
-pub fn level_ends(rec: &Recording) -> Vec<usize> {
+pub(crate) fn level_ends(rec: &Recording) -> Vec<usize> {
     let seg = segment(&rec.voltage, rec.sample_rate_hz, &SegmentOptions::default());
     let mut ends: Vec<usize> = Vec::new();
     let mut loudest = 0.0f64;
@@ -666,7 +664,7 @@ pub fn level_ends(rec: &Recording) -> Vec<usize> {
 
 /// A map over every parameter `spk` has (the linear ones and each present effect's, in
 /// its own family), zero at `spk`: a refit of a fitted model.
-pub fn refit_map(
+pub(crate) fn refit_map(
     spk: &Speaker,
     st: Strengths,
     rec: &Recording,

@@ -12,16 +12,16 @@ use super::params::ParamMap;
 use crate::compare::{align, fft, ratio_db};
 use crate::engine::{EngineError, Frame, Output, Processor, ProcessorConfig};
 use crate::lm::Residuals;
-use crate::measurement::recording::{Channel, Mask, Recording};
+use crate::measurement::recording::{Mask, Recording};
 use crate::model::Speaker;
 use std::sync::{Arc, Mutex, OnceLock};
 
 /// The noise floor (dB re the channel's RMS) at which a channel's residual weighs as its
 /// normalised RMS error; a channel without silences to measure its floor is taken to be here.
-pub const REFERENCE_FLOOR_DB: f64 = -70.0;
+pub(crate) const REFERENCE_FLOOR_DB: f64 = -70.0;
 
 /// Relative floor for positive curves inside the covered range.
-pub const MIN_RELATIVE_CURVE: f64 = 0.05;
+pub(crate) const MIN_RELATIVE_CURVE: f64 = 0.05;
 
 /// A processor for `s` with `outputs` on and `st` applied at once (no ramps).
 fn prepared(
@@ -56,7 +56,7 @@ fn render_or_nan(p: &mut Processor, volts: &[f32]) -> Vec<Frame> {
 /// Like [`render_offline`], but gives up as soon as the engine reports a
 /// divergence (an unphysical trial step of the optimiser): the result is
 /// then all-NaN frames, which the objective scores as a bad step.
-pub fn render_checked(
+pub(crate) fn render_checked(
     s: &Speaker,
     cfg: &ProcessorConfig,
     st: crate::model::Strengths,
@@ -82,7 +82,7 @@ pub fn required_factor(s: &Speaker, cfg: &ProcessorConfig) -> Option<usize> {
 }
 
 /// Per-channel errors (dB) and gains.
-pub type ErrorsAndGains = (Vec<(Channel, f64)>, Vec<f64>);
+pub(crate) type ErrorsAndGains = (Vec<(Output, f64)>, Vec<f64>);
 
 /// The last simulation: physical parameters and the raw predicted channels.
 type LastRun = (Vec<f64>, Arc<Vec<Vec<f64>>>);
@@ -90,29 +90,29 @@ type LastRun = (Vec<f64>, Arc<Vec<Vec<f64>>>);
 /// The objective of one fit.
 pub struct Objective<'a> {
     /// Parameter vector → model.
-    pub map: &'a ParamMap,
+    pub(crate) map: &'a ParamMap,
     /// The measurement.
-    pub rec: &'a Recording,
+    pub(crate) rec: &'a Recording,
     /// Voltage for the engine.
-    pub volts: Vec<f32>,
+    pub(crate) volts: Vec<f32>,
     /// Engine configuration.
-    pub config: ProcessorConfig,
+    pub(crate) config: ProcessorConfig,
     /// Samples compared.
-    pub mask: &'a Mask,
+    pub(crate) mask: &'a Mask,
     /// Nuisance delay per channel (samples), in `rec.channels` order.
-    pub delays_samples: Vec<f64>,
+    pub(crate) delays_samples: Vec<f64>,
     /// Estimate a gain per channel at every evaluation (least squares, clamped to
     /// ±`gain_tolerance` of 1; the reference channel keeps 1).
-    pub estimate_gain: bool,
+    pub(crate) estimate_gain: bool,
     /// Calibration tolerance of the estimated gains.
-    pub gain_tolerance: f64,
+    pub(crate) gain_tolerance: f64,
     /// Index (in `rec.channels`) of the reference channel whose gain is 1.
-    pub reference_channel: Option<usize>,
+    pub(crate) reference_channel: Option<usize>,
     /// Largest |delay|, samples.
-    pub max_delay_samples: f64,
+    pub(crate) max_delay_samples: f64,
     /// The delays are optimiser parameters: the vector is `[physics…, delay per channel…]`.
     /// Their Jacobian columns reuse the last simulation (no engine run).
-    pub delay_params: bool,
+    pub(crate) delay_params: bool,
     weights: Vec<f64>,
     last: Mutex<Option<LastRun>>,
     /// Largest oversampling factor a trial may need: [`MAX_TRIAL_FACTOR_GROWTH`] × the factor
@@ -157,12 +157,8 @@ impl<'a> Objective<'a> {
             reference_channel: rec
                 .channels
                 .iter()
-                .position(|(c, _)| *c == Channel::Displacement)
-                .or_else(|| {
-                    rec.channels
-                        .iter()
-                        .position(|(c, _)| *c == Channel::Current)
-                }),
+                .position(|(c, _)| *c == Output::Displacement)
+                .or_else(|| rec.channels.iter().position(|(c, _)| *c == Output::Current)),
             max_delay_samples: opts.max_delay_samples,
             delay_params: false,
             weights,
@@ -172,14 +168,14 @@ impl<'a> Objective<'a> {
     }
 
     /// Simulate the model of parameter vector `v`.
-    pub fn simulate(&self, v: &[f64]) -> Result<Vec<Frame>, EngineError> {
+    pub(crate) fn simulate(&self, v: &[f64]) -> Result<Vec<Frame>, EngineError> {
         self.simulate_speaker(&self.map.speaker(v))
     }
 
     /// Simulate a given speaker with the map's strengths, with the microphone where the
     /// recording's set-up has it ([`Recording::speaker_at_setup`]).
-    pub fn simulate_speaker(&self, s: &Speaker) -> Result<Vec<Frame>, EngineError> {
-        let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| c.output()).collect();
+    pub(crate) fn simulate_speaker(&self, s: &Speaker) -> Result<Vec<Frame>, EngineError> {
+        let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| *c).collect();
         let s = self.rec.speaker_at_setup(s);
         render_checked(&s, &self.config, self.map.strengths, &self.volts, &outputs)
     }
@@ -188,7 +184,7 @@ impl<'a> Objective<'a> {
     /// cannot be built or needs more than the trial factor limit
     /// ([`MAX_TRIAL_FACTOR_GROWTH`]).
     fn simulate_trial(&self, s: &Speaker) -> Option<Vec<Frame>> {
-        let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| c.output()).collect();
+        let outputs: Vec<Output> = self.rec.channels.iter().map(|(c, _)| *c).collect();
         let s = self.rec.speaker_at_setup(s);
         let mut p = prepared(&s, &self.config, self.map.strengths, &outputs).ok()?;
         let factor = p.oversampling_factor() as usize;
@@ -202,12 +198,12 @@ impl<'a> Objective<'a> {
     }
 
     /// Number of physical parameters.
-    pub fn n_physical(&self) -> usize {
+    pub(crate) fn n_physical(&self) -> usize {
         self.map.params.len()
     }
 
     /// Split a vector into its physical part and the delays it carries (or the fixed ones).
-    pub fn split<'v>(&'v self, v: &'v [f64]) -> (&'v [f64], &'v [f64]) {
+    pub(crate) fn split<'v>(&'v self, v: &'v [f64]) -> (&'v [f64], &'v [f64]) {
         let n = self.n_physical();
         if self.delay_params && v.len() == n + self.rec.channels.len() {
             (&v[..n], &v[n..])
@@ -270,11 +266,6 @@ impl<'a> Objective<'a> {
             .collect()
     }
 
-    /// Predicted channels (in `rec.channels` order) with the fixed nuisance delays applied.
-    pub fn predicted(&self, frames: &[Frame]) -> Vec<Vec<f64>> {
-        self.delay_all(&self.raw_channels(frames), &self.delays_samples)
-    }
-
     /// Whether channel `k` is the pressure while Sd is a parameter: Sd scales the pressure
     /// alone, exactly as its gain does, so the gain stays 1 and Sd carries the scale (the
     /// microphone's calibration error goes into the fitted Sd).
@@ -282,7 +273,7 @@ impl<'a> Objective<'a> {
         self.rec
             .channels
             .get(k)
-            .is_some_and(|(c, _)| *c == Channel::Pressure)
+            .is_some_and(|(c, _)| *c == Output::Pressure)
             && self
                 .map
                 .params
@@ -290,7 +281,7 @@ impl<'a> Objective<'a> {
     }
 
     /// The delays clamped to ±`max_delay_samples`.
-    pub fn clamp_delays(&self, d: &[f64]) -> Vec<f64> {
+    pub(crate) fn clamp_delays(&self, d: &[f64]) -> Vec<f64> {
         let m = self.max_delay_samples.abs();
         d.iter().map(|v| v.clamp(-m, m)).collect()
     }
@@ -298,13 +289,13 @@ impl<'a> Objective<'a> {
     /// The delays (samples) of optimiser parameters `p`: `D·tanh(p/D)`, D the bound, so a
     /// delay approaches its bound smoothly and never sticks there with a zero gradient
     /// (a clamp would: a candidate starting at the base's bound could not move back).
-    pub fn delays_of_params(&self, p: &[f64]) -> Vec<f64> {
+    pub(crate) fn delays_of_params(&self, p: &[f64]) -> Vec<f64> {
         let m = self.max_delay_samples.abs().max(1e-9);
         p.iter().map(|v| m * (v / m).tanh()).collect()
     }
 
     /// The optimiser parameters of delays `d` (inverse of [`Self::delays_of_params`]).
-    pub fn params_of_delays(&self, d: &[f64]) -> Vec<f64> {
+    pub(crate) fn params_of_delays(&self, d: &[f64]) -> Vec<f64> {
         let m = self.max_delay_samples.abs().max(1e-9);
         d.iter()
             .map(|v| m * (v / m).clamp(-0.999, 0.999).atanh())
@@ -330,7 +321,7 @@ impl<'a> Objective<'a> {
     }
 
     /// Least-squares gain of each channel on the mask (1 when gains are not estimated).
-    pub fn gains(&self, predicted: &[Vec<f64>]) -> Vec<f64> {
+    pub(crate) fn gains(&self, predicted: &[Vec<f64>]) -> Vec<f64> {
         self.rec
             .channels
             .iter()
@@ -364,19 +355,23 @@ impl<'a> Objective<'a> {
         &self,
         v: &[f64],
         mask: &Mask,
-    ) -> Result<Vec<(Channel, f64)>, EngineError> {
+    ) -> Result<Vec<(Output, f64)>, EngineError> {
         Ok(self.errors_and_gains(v, mask)?.0)
     }
 
     /// [`Objective::channel_errors_db`] and the gains, from one simulation.
-    pub fn errors_and_gains(&self, v: &[f64], mask: &Mask) -> Result<ErrorsAndGains, EngineError> {
+    pub(crate) fn errors_and_gains(
+        &self,
+        v: &[f64],
+        mask: &Mask,
+    ) -> Result<ErrorsAndGains, EngineError> {
         let (phys, delays) = self.split(v);
         let frames = self.simulate(phys)?;
         Ok(self.errors_of_frames(&frames, delays, mask))
     }
 
     /// Errors (dB) and gains of given simulated `frames` with `delays`.
-    pub fn errors_of_frames(
+    pub(crate) fn errors_of_frames(
         &self,
         frames: &[Frame],
         delays: &[f64],

@@ -39,7 +39,7 @@ pub enum CurveId {
 
 impl CurveId {
     /// The curve of `s`.
-    pub fn get(self, s: &Speaker) -> &Curve {
+    pub(crate) fn get(self, s: &Speaker) -> &Curve {
         match self {
             CurveId::Bl => &s.bl,
             CurveId::Kms => &s.kms,
@@ -58,7 +58,7 @@ impl CurveId {
         }
     }
     /// Short name.
-    pub fn key(self) -> &'static str {
+    pub(crate) fn key(self) -> &'static str {
         match self {
             CurveId::Bl => "bl",
             CurveId::Kms => "kms",
@@ -68,7 +68,7 @@ impl CurveId {
         }
     }
     /// The curve of an effect (`None` for effects that are not a curve over x).
-    pub fn of_effect(e: Effect) -> Option<CurveId> {
+    pub(crate) fn of_effect(e: Effect) -> Option<CurveId> {
         Some(match e {
             Effect::Bl => CurveId::Bl,
             Effect::Kms => CurveId::Kms,
@@ -125,7 +125,7 @@ pub enum Param {
 
 impl Param {
     /// A readable name: `re`, `bl.d2`, `bf.b0`, `thermal.r_tv`, `creep0.k`.
-    pub fn name(&self) -> String {
+    pub(crate) fn name(&self) -> String {
         match self {
             Param::LogScale(s) => match s {
                 Scalar::Re => "re".into(),
@@ -147,7 +147,7 @@ impl Param {
 
 /// Which correction family a curve gets.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Extent {
+pub(crate) enum Extent {
     /// The input's own family: a polynomial's degree and parity, a table's knots (order
     /// [`TABLE_ORDER`]); nothing for a constant.
     Own,
@@ -156,10 +156,10 @@ pub enum Extent {
 }
 
 /// Correction order of a table curve in its own family.
-pub const TABLE_ORDER: u32 = 6;
+pub(crate) const TABLE_ORDER: u32 = 6;
 
 /// Polynomial order of a curve newly added to a model (it was constant).
-pub fn added_order(c: CurveId) -> u32 {
+pub(crate) fn added_order(c: CurveId) -> u32 {
     match c {
         CurveId::Bl | CurveId::Kms => 4,
         CurveId::Le | CurveId::L2 | CurveId::R2 => 2,
@@ -167,7 +167,7 @@ pub fn added_order(c: CurveId) -> u32 {
 }
 
 /// The correction orders of `curve` (curve `c` of the input) in `extent`.
-pub fn shape_orders(c: CurveId, curve: &Curve, extent: Extent) -> Vec<u32> {
+pub(crate) fn shape_orders(c: CurveId, curve: &Curve, extent: Extent) -> Vec<u32> {
     if curve.is_constant() {
         return match extent {
             Extent::Own => Vec::new(),
@@ -193,41 +193,41 @@ pub fn shape_orders(c: CurveId, curve: &Curve, extent: Extent) -> Vec<u32> {
 }
 
 /// Largest |log-scale| of a positive scalar (e³ ≈ 20).
-pub const MAX_LOG_SCALE: f64 = 3.0;
+pub(crate) const MAX_LOG_SCALE: f64 = 3.0;
 
 /// Order of the flux-modulation correction (b_0 … b_n).
-pub const BF_ORDER: u32 = 1;
+pub(crate) const BF_ORDER: u32 = 1;
 
 /// Order of the Le(i) correction (c_1 … c_n): an asymmetric (c_1) and a symmetric (c_2)
 /// change of the inductance with current.
-pub const LE_I_ORDER: u32 = 2;
+pub(crate) const LE_I_ORDER: u32 = 2;
 
 /// The fitted g(i) is defined over ±this × I_ref (the peak current).
-pub const LE_I_RANGE: f64 = 1.1;
+pub(crate) const LE_I_RANGE: f64 = 1.1;
 
 /// Time constants of the creep branches a fit adds (s): one per decade over the
 /// recordings' time scales (a 6 s recording cannot tell slower ones from Kms).
-pub const ADDED_CREEP_TAUS_S: [f64; 3] = [0.005, 0.05, 0.5];
+pub(crate) const ADDED_CREEP_TAUS_S: [f64; 3] = [0.005, 0.05, 0.5];
 
 /// Stiffness of each added creep branch, relative to Kms(0).
-pub const ADDED_CREEP_K_RATIO: f64 = 0.03;
+pub(crate) const ADDED_CREEP_K_RATIO: f64 = 0.03;
 
 /// The input model, the covered range and the parameter list: turns a parameter vector into
 /// a [`Speaker`] and [`Strengths`].
 #[derive(Clone, Debug)]
 pub struct ParamMap {
     /// The input model (every parameter zero).
-    pub base: Speaker,
+    pub(crate) base: Speaker,
     /// Effect strengths of the model (effects without parameters are switched here).
     pub strengths: Strengths,
     /// Covered excursion range (m): corrections are defined here.
-    pub range_m: (f64, f64),
+    pub(crate) range_m: (f64, f64),
     /// Normalising excursion X (m).
-    pub x_ref_m: f64,
+    pub(crate) x_ref_m: f64,
     /// Normalising current I_ref (A) of the flux modulation and Le(i).
-    pub i_ref_a: f64,
+    pub(crate) i_ref_a: f64,
     /// The parameters, in vector order.
-    pub params: Vec<Param>,
+    pub(crate) params: Vec<Param>,
 }
 
 /// Monomial coefficients (ascending powers of u) of `Σ_k d_k·(T_k(u) − T_k(0))`.
@@ -261,7 +261,7 @@ fn chebyshev_correction(terms: &[(u32, f64)]) -> Vec<f64> {
 /// `curve + add` (SI ascending powers) in the curve's own family: a polynomial over the
 /// intersection of its range with `range` (the whole `range` for a constant), a table with
 /// `add` evaluated at each knot clamped into `range`. The positive flag is kept.
-pub fn add_polynomial(curve: &Curve, add: &[f64], range: (f64, f64)) -> Curve {
+pub(crate) fn add_polynomial(curve: &Curve, add: &[f64], range: (f64, f64)) -> Curve {
     if add.iter().all(|a| *a == 0.0) {
         return curve.clone();
     }
@@ -297,7 +297,7 @@ pub fn add_polynomial(curve: &Curve, add: &[f64], range: (f64, f64)) -> Curve {
 /// `s` with every non-constant polynomial curve's range narrowed to `range` (its
 /// intersection with it): identical wherever the data take the coil, and no high-order
 /// polynomial is trusted (or costs the engine a higher rate for stability) beyond the data.
-pub fn restricted_to(s: &Speaker, range: (f64, f64)) -> Speaker {
+pub(crate) fn restricted_to(s: &Speaker, range: (f64, f64)) -> Speaker {
     let mut out = s.clone();
     for c in CurveId::ALL {
         let curve = c.get(s);
@@ -331,7 +331,7 @@ impl ParamMap {
     }
 
     /// Adds a parameter (ignored if present); true when it was added.
-    pub fn push(&mut self, p: Param) -> bool {
+    pub(crate) fn push(&mut self, p: Param) -> bool {
         if self.params.contains(&p) {
             return false;
         }
@@ -459,7 +459,7 @@ impl ParamMap {
 
     /// Minimum over the covered range of each fitted positive curve relative
     /// to its rest value (Bl, Kms, Le); used to keep fits physical.
-    pub fn min_relative(&self, s: &Speaker) -> f64 {
+    pub(crate) fn min_relative(&self, s: &Speaker) -> f64 {
         let mut m = f64::INFINITY;
         for c in [CurveId::Bl, CurveId::Kms, CurveId::Le] {
             let curve = c.get(s);
@@ -486,7 +486,7 @@ impl ParamMap {
 
 /// Which effects a model has: switched on, with what they act on
 /// ([`Speaker::has_effect_data`]).
-pub fn present_effects(s: &Speaker, st: &Strengths) -> Vec<Effect> {
+pub(crate) fn present_effects(s: &Speaker, st: &Strengths) -> Vec<Effect> {
     Effect::ALL
         .into_iter()
         .filter(|e| st.get(*e) > 0.0 && s.has_effect_data(*e))
@@ -494,7 +494,7 @@ pub fn present_effects(s: &Speaker, st: &Strengths) -> Vec<Effect> {
 }
 
 /// The parameters of an effect the model has, in its own family.
-pub fn own_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
+pub(crate) fn own_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
     if let Some(c) = CurveId::of_effect(effect) {
         return shape_orders(c, c.get(&map.base), Extent::Own)
             .into_iter()
@@ -530,7 +530,7 @@ fn creep_params(s: &Speaker) -> Vec<Param> {
 }
 
 /// The parameters of every effect `map`'s model has, in their own families.
-pub fn present_params(map: &ParamMap) -> Vec<Param> {
+pub(crate) fn present_params(map: &ParamMap) -> Vec<Param> {
     present_effects(&map.base, &map.strengths)
         .into_iter()
         .flat_map(|e| own_params(map, e))
@@ -538,7 +538,7 @@ pub fn present_params(map: &ParamMap) -> Vec<Param> {
 }
 
 /// A richer family for a curve effect the model has (more orders, both parities).
-pub fn richer_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
+pub(crate) fn richer_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
     match CurveId::of_effect(effect) {
         Some(c) => shape_orders(c, c.get(&map.base), Extent::Richer)
             .into_iter()
@@ -550,11 +550,11 @@ pub fn richer_params(map: &ParamMap, effect: Effect) -> Vec<Param> {
 
 /// Compliance ratio (Kms/K) and time constant (s) of the series Kelvin–Voigt creep element
 /// [`series_creep_params`] adds.
-pub const ADDED_SERIES_CREEP: (f64, f64) = (0.1, 0.1);
+pub(crate) const ADDED_SERIES_CREEP: (f64, f64) = (0.1, 0.1);
 
 /// Prepare `map` for adding creep in its series Kelvin–Voigt form: one element, its
 /// stiffness and time constant fitted (the other form of [`effect_params`]'s creep).
-pub fn series_creep_params(map: &mut ParamMap) -> Vec<Param> {
+pub(crate) fn series_creep_params(map: &mut ParamMap) -> Vec<Param> {
     map.strengths.set(Effect::Creep, 1.0);
     let k = map.base.kms.rest() / ADDED_SERIES_CREEP.0;
     map.base.creep = Some(Creep {

@@ -40,7 +40,7 @@ fn curve_section(out: &mut String, key: &str, unit: &str, c: &Curve) {
 #[error("the fitted model has a non-finite `{field}`: no preset written")]
 pub struct NonFiniteField {
     /// The preset field (`driver.xmax_mm`) or curve section (`bl`) that holds it.
-    pub field: &'static str,
+    pub(crate) field: &'static str,
 }
 
 /// The first non-finite number of the written text's fields, by name.

@@ -22,9 +22,9 @@ use thiserror::Error;
 #[error("cannot write {}: {reason}", .path.display())]
 pub struct AtomicWriteError {
     /// The file that was to be written (the target, not the temporary file).
-    pub path: PathBuf,
+    pub(crate) path: PathBuf,
     /// Why.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 fn fail(path: &Path, reason: impl ToString) -> AtomicWriteError {
@@ -56,7 +56,7 @@ pub fn check_target(path: &Path) -> Result<(), AtomicWriteError> {
 
 /// A file being written beside its target, renamed over it by [`Staged::commit`].
 #[derive(Debug)]
-pub struct Staged {
+pub(crate) struct Staged {
     target: PathBuf,
     out: BufWriter<NamedTempFile>,
 }
@@ -64,7 +64,7 @@ pub struct Staged {
 impl Staged {
     /// Starts writing `target`: checks it ([`check_target`]), creates its folder if needed and
     /// a temporary file in that folder (`.<name>.<random>.tmp`).
-    pub fn create(target: impl AsRef<Path>) -> Result<Staged, AtomicWriteError> {
+    pub(crate) fn create(target: impl AsRef<Path>) -> Result<Staged, AtomicWriteError> {
         let target = target.as_ref();
         check_target(target)?;
         let dir = match target.parent() {
@@ -99,11 +99,6 @@ impl Staged {
         })
     }
 
-    /// The file this will replace.
-    pub fn target(&self) -> &Path {
-        &self.target
-    }
-
     /// Flushes and syncs the temporary file (the step that meets a full disk).
     fn finish(self) -> Result<(NamedTempFile, PathBuf), AtomicWriteError> {
         let target = self.target;
@@ -116,7 +111,7 @@ impl Staged {
     }
 
     /// Flushes, syncs and renames the temporary file over the target.
-    pub fn commit(self) -> Result<(), AtomicWriteError> {
+    pub(crate) fn commit(self) -> Result<(), AtomicWriteError> {
         commit_all([self])
     }
 }
@@ -138,7 +133,7 @@ impl Seek for Staged {
 
 /// Commits files that belong together: all are flushed and synced first (a failure there
 /// renames nothing and removes every temporary file), then renamed in the given order.
-pub fn commit_all(files: impl IntoIterator<Item = Staged>) -> Result<(), AtomicWriteError> {
+pub(crate) fn commit_all(files: impl IntoIterator<Item = Staged>) -> Result<(), AtomicWriteError> {
     let ready = files
         .into_iter()
         .map(Staged::finish)

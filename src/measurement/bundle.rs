@@ -31,7 +31,7 @@ pub struct SignalData {
     /// What was recorded.
     pub quantity: Quantity,
     /// Samples at the bundle's rate, SI (V, A, m, m/s, Pa, K).
-    pub data: Vec<f64>,
+    pub(crate) data: Vec<f64>,
 }
 
 /// A measurement (or a rendered prediction): sample-aligned signals starting at the same

@@ -101,9 +101,9 @@ pub enum Problem {
 #[error("cannot write WAV {}: {reason}", .path.display())]
 pub struct WavWriteError {
     /// The WAV file.
-    pub path: PathBuf,
+    pub(crate) path: PathBuf,
     /// Why.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 /// A file that could not be read or written, or whose content was refused: the file and why.
@@ -113,14 +113,14 @@ pub struct WavWriteError {
 #[error("{}: {reason}", .path.display())]
 pub struct FileError {
     /// The file (or folder).
-    pub path: PathBuf,
+    pub(crate) path: PathBuf,
     /// What went wrong, naming the field or sample where there is one.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 impl FileError {
     /// `path` and a reason.
-    pub fn new(path: &Path, reason: impl std::fmt::Display) -> FileError {
+    pub(crate) fn new(path: &Path, reason: impl std::fmt::Display) -> FileError {
         FileError {
             path: path.to_path_buf(),
             reason: reason.to_string(),

@@ -102,11 +102,6 @@ impl DriveWavReader {
         self.reader.spec().channels
     }
 
-    /// Mono frames in the file, as its header states.
-    pub fn frames(&self) -> usize {
-        self.reader.duration() as usize
-    }
-
     /// The next sample of the file, normalised; `None` at the end.
     fn next_sample(&mut self) -> Result<Option<f32>, FileError> {
         let path = &self.path;

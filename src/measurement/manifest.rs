@@ -10,26 +10,26 @@ use super::error::Problem;
 /// One `[[signal]]` entry as written in the manifest (units and quantity not yet checked).
 #[derive(Debug, Clone, Serialize)]
 pub(crate) struct SignalDoc {
-    pub quantity: String,
-    pub file: String,
+    pub(crate) quantity: String,
+    pub(crate) file: String,
     /// `None`: omitted, allowed only for a mono file.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub channel: Option<u32>,
-    pub unit: String,
+    pub(crate) channel: Option<u32>,
+    pub(crate) unit: String,
     /// `None`: omitted, meaning 1.0.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub scale: Option<f64>,
+    pub(crate) scale: Option<f64>,
 }
 
 /// The `[setup]` table; every field optional.
 #[derive(Debug, Clone, Default, Serialize)]
 pub(crate) struct SetupDoc {
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub enclosure: Option<String>,
+    pub(crate) enclosure: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub ambient_temperature_c: Option<f64>,
+    pub(crate) ambient_temperature_c: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub mic_distance_m: Option<f64>,
+    pub(crate) mic_distance_m: Option<f64>,
 }
 
 impl SetupDoc {
@@ -43,15 +43,15 @@ impl SetupDoc {
 /// The whole manifest.
 #[derive(Debug, Clone, Serialize)]
 pub(crate) struct ManifestDoc {
-    pub format: String,
-    pub name: String,
-    pub sample_rate: u32,
+    pub(crate) format: String,
+    pub(crate) name: String,
+    pub(crate) sample_rate: u32,
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub note: Option<String>,
+    pub(crate) note: Option<String>,
     #[serde(skip_serializing_if = "SetupDoc::is_empty")]
-    pub setup: SetupDoc,
+    pub(crate) setup: SetupDoc,
     #[serde(rename = "signal")]
-    pub signals: Vec<SignalDoc>,
+    pub(crate) signals: Vec<SignalDoc>,
 }
 
 /// A problem at a field path such as `signal[2].unit`.
@@ -64,7 +64,7 @@ const SIGNAL_KEYS: &str = "quantity, file, channel, unit, scale";
 impl ManifestDoc {
     /// Parses manifest text. Unknown keys are refused (a typo such as `scael` must not be
     /// ignored silently); missing `channel`/`scale` stay `None`.
-    pub fn parse(text: &str) -> Result<ManifestDoc, FieldError> {
+    pub(crate) fn parse(text: &str) -> Result<ManifestDoc, FieldError> {
         let table: Table = text.parse().map_err(|e: toml::de::Error| {
             ("manifest".to_string(), Problem::Syntax(e.to_string()))
         })?;
@@ -111,7 +111,7 @@ impl ManifestDoc {
     }
 
     /// The manifest as TOML text.
-    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+    pub(crate) fn to_toml(&self) -> Result<String, toml::ser::Error> {
         toml::to_string(self)
     }
 }

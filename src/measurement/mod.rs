@@ -17,7 +17,8 @@ mod stream;
 mod wav;
 
 pub use bundle::{Bundle, Setup, SignalData};
-pub use error::{BundleError, FileError, Problem, WavWriteError};
+pub use error::FileError;
+pub use error::{BundleError, Problem, WavWriteError};
 pub use frames::{
     bundle_from_frames, frame_values, read_drive_wav, rendered_setup, DriveWavReader,
     FRAME_QUANTITIES,
@@ -27,7 +28,7 @@ pub use stream::{BundleWriter, ListeningWavWriter};
 pub use wav::write_wav_mono;
 
 /// The `format` string of the manifest version this module reads and writes.
-pub const FORMAT: &str = "speaker-measurement/1";
+pub(crate) const FORMAT: &str = "speaker-measurement/1";
 
 /// Enclosure names accepted in `[setup] enclosure`.
-pub const ENCLOSURES: [&str; 4] = ["infinite_baffle", "sealed", "vented", "bandpass"];
+pub(crate) const ENCLOSURES: [&str; 4] = ["infinite_baffle", "sealed", "vented", "bandpass"];

@@ -32,7 +32,7 @@ impl Quantity {
     ];
 
     /// The manifest key (`quantity = "..."`).
-    pub fn key(self) -> &'static str {
+    pub(crate) fn key(self) -> &'static str {
         match self {
             Quantity::Voltage => "voltage",
             Quantity::Current => "current",
@@ -44,12 +44,12 @@ impl Quantity {
     }
 
     /// Parses a manifest key; `None` for anything not in the spec (exact, case-sensitive).
-    pub fn from_key(key: &str) -> Option<Quantity> {
+    pub(crate) fn from_key(key: &str) -> Option<Quantity> {
         Quantity::ALL.into_iter().find(|q| q.key() == key)
     }
 
     /// The SI unit this quantity is held in after loading.
-    pub fn si_unit(self) -> Unit {
+    pub(crate) fn si_unit(self) -> Unit {
         match self {
             Quantity::Voltage => Unit::Volt,
             Quantity::Current => Unit::Ampere,
@@ -89,7 +89,7 @@ pub enum Unit {
 
 impl Unit {
     /// Every accepted unit.
-    pub const ALL: [Unit; 7] = [
+    pub(crate) const ALL: [Unit; 7] = [
         Unit::Volt,
         Unit::Ampere,
         Unit::Metre,
@@ -100,7 +100,7 @@ impl Unit {
     ];
 
     /// The manifest symbol.
-    pub fn key(self) -> &'static str {
+    pub(crate) fn key(self) -> &'static str {
         match self {
             Unit::Volt => "V",
             Unit::Ampere => "A",
@@ -113,12 +113,12 @@ impl Unit {
     }
 
     /// Parses a manifest symbol (exact, case-sensitive: `MM` or `v` are refused).
-    pub fn from_key(key: &str) -> Option<Unit> {
+    pub(crate) fn from_key(key: &str) -> Option<Unit> {
         Unit::ALL.into_iter().find(|u| u.key() == key)
     }
 
     /// The quantity this unit measures.
-    pub fn quantity(self) -> Quantity {
+    pub(crate) fn quantity(self) -> Quantity {
         match self {
             Unit::Volt => Quantity::Voltage,
             Unit::Ampere => Quantity::Current,
@@ -130,7 +130,7 @@ impl Unit {
     }
 
     /// Factor from this unit to the SI unit of its quantity (value_si = value * factor).
-    pub fn to_si_factor(self) -> f64 {
+    pub(crate) fn to_si_factor(self) -> f64 {
         match self {
             Unit::Millimetre => 1e-3,
             _ => 1.0,

@@ -2,7 +2,7 @@
 //! channels, SI, at one sample rate; and the masks that split it into a
 //! training and a held-out part; and the microphone distance of the setup.
 
-use crate::engine::Frame;
+use crate::engine::Output;
 use crate::measurement::{Bundle, FileError, Quantity};
 use crate::model::Speaker;
 use serde::Serialize;
@@ -23,7 +23,7 @@ pub enum MicDistanceSource {
 
 impl MicDistanceSource {
     /// Plain words for reports.
-    pub fn describe(self) -> &'static str {
+    pub(crate) fn describe(self) -> &'static str {
         match self {
             MicDistanceSource::CommandLine => "--mic-distance-m",
             MicDistanceSource::Measurement => "the measurement's setup.mic_distance_m",
@@ -41,71 +41,21 @@ pub struct MicDistance {
     pub source: MicDistanceSource,
 }
 
-/// A response channel the engine predicts.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub enum Channel {
-    /// Current, A.
-    Current,
-    /// Displacement, m.
-    Displacement,
-    /// Velocity, m/s.
-    Velocity,
-    /// Pressure, Pa.
-    Pressure,
-}
-
-impl Channel {
-    /// Every channel, in report order.
-    pub const ALL: [Channel; 4] = [
-        Channel::Current,
-        Channel::Displacement,
-        Channel::Velocity,
-        Channel::Pressure,
-    ];
-
-    /// The predicted sample of this channel in an engine frame.
-    pub fn of(self, f: &Frame) -> f64 {
-        match self {
-            Channel::Current => f.current,
-            Channel::Displacement => f.displacement,
-            Channel::Velocity => f.velocity,
-            Channel::Pressure => f.pressure,
-        }
-    }
-
-    /// The engine output that carries this channel.
-    pub fn output(self) -> crate::engine::Output {
-        match self {
-            Channel::Current => crate::engine::Output::Current,
-            Channel::Displacement => crate::engine::Output::Displacement,
-            Channel::Velocity => crate::engine::Output::Velocity,
-            Channel::Pressure => crate::engine::Output::Pressure,
-        }
-    }
-
+/// What the measurement calls the engine's outputs: the bundle quantity and its key.
+impl Output {
     /// The bundle quantity.
     pub fn quantity(self) -> Quantity {
         match self {
-            Channel::Current => Quantity::Current,
-            Channel::Displacement => Quantity::Displacement,
-            Channel::Velocity => Quantity::Velocity,
-            Channel::Pressure => Quantity::Pressure,
+            Output::Current => Quantity::Current,
+            Output::Displacement => Quantity::Displacement,
+            Output::Velocity => Quantity::Velocity,
+            Output::Pressure => Quantity::Pressure,
         }
     }
 
-    /// Name.
+    /// Name (the quantity's key).
     pub fn key(self) -> &'static str {
         self.quantity().key()
-    }
-
-    /// SI unit.
-    pub fn unit(self) -> &'static str {
-        match self {
-            Channel::Current => "A",
-            Channel::Displacement => "m",
-            Channel::Velocity => "m/s",
-            Channel::Pressure => "Pa",
-        }
     }
 }
 
@@ -117,7 +67,7 @@ pub struct Recording {
     /// Terminal voltage, V.
     pub voltage: Vec<f64>,
     /// Measured responses.
-    pub channels: Vec<(Channel, Vec<f64>)>,
+    pub channels: Vec<(Output, Vec<f64>)>,
     /// Where the measurement came from (for messages).
     pub origin: String,
     /// The microphone distance of the measurement set-up, when known (the bundle's
@@ -136,7 +86,7 @@ impl Recording {
             .signal(Quantity::Voltage)
             .ok_or_else(|| fail("the bundle has no voltage signal".into()))?
             .to_vec();
-        let channels: Vec<(Channel, Vec<f64>)> = Channel::ALL
+        let channels: Vec<(Output, Vec<f64>)> = Output::ALL
             .into_iter()
             .filter_map(|c| b.signal(c.quantity()).map(|d| (c, d.to_vec())))
             .collect();
@@ -225,7 +175,7 @@ impl Recording {
     }
 
     /// The measured samples of a channel.
-    pub fn channel(&self, c: Channel) -> Option<&[f64]> {
+    pub fn channel(&self, c: Output) -> Option<&[f64]> {
         self.channels
             .iter()
             .find(|(k, _)| *k == c)
@@ -254,7 +204,7 @@ impl Recording {
     }
 
     /// Voltage as `f32` for the engine.
-    pub fn voltage_f32(&self) -> Vec<f32> {
+    pub(crate) fn voltage_f32(&self) -> Vec<f32> {
         self.voltage.iter().map(|v| *v as f32).collect()
     }
 }
@@ -263,7 +213,7 @@ impl Recording {
 #[derive(Clone, Debug)]
 pub struct Mask {
     /// Sample indices in increasing order.
-    pub indices: Vec<usize>,
+    pub(crate) indices: Vec<usize>,
 }
 
 impl Mask {
@@ -276,7 +226,7 @@ impl Mask {
 
     /// Alternating blocks of `block` samples: `part` 0 takes the even blocks
     /// (training), `part` 1 the odd ones (held out).
-    pub fn alternating(n: usize, block: usize, part: usize, skip: usize) -> Mask {
+    pub(crate) fn alternating(n: usize, block: usize, part: usize, skip: usize) -> Mask {
         let block = block.max(1);
         Mask {
             indices: (skip.min(n)..n)
@@ -286,7 +236,7 @@ impl Mask {
     }
 
     /// The samples before `end`.
-    pub fn before(&self, end: usize) -> Mask {
+    pub(crate) fn before(&self, end: usize) -> Mask {
         Mask {
             indices: self
                 .indices
@@ -298,12 +248,7 @@ impl Mask {
     }
 
     /// Number of samples.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.indices.len()
-    }
-
-    /// True when empty.
-    pub fn is_empty(&self) -> bool {
-        self.indices.is_empty()
     }
 }

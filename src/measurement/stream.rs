@@ -247,11 +247,6 @@ impl BundleWriter {
         Ok(())
     }
 
-    /// Frames written so far.
-    pub fn frames(&self) -> usize {
-        self.frames
-    }
-
     /// Completes the WAV, writes the manifest (with `note`), and renames both into place (WAV
     /// first). Refuses an empty bundle. Returns the number of frames.
     pub fn finish(mut self, note: Option<String>) -> Result<usize, BundleError> {

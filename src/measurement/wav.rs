@@ -10,19 +10,19 @@ use super::error::{Problem, WavWriteError};
 
 /// A whole WAV file, samples normalised (integers to [-1, 1), floats as stored), interleaved.
 pub(crate) struct WavData {
-    pub sample_rate_hz: u32,
-    pub channels: u16,
+    pub(crate) sample_rate_hz: u32,
+    pub(crate) channels: u16,
     samples: Vec<f64>,
 }
 
 impl WavData {
     /// Number of frames (samples per channel).
-    pub fn frames(&self) -> usize {
+    pub(crate) fn frames(&self) -> usize {
         self.samples.len() / usize::from(self.channels.max(1))
     }
 
     /// The samples of one 0-based channel (caller checked `channel < channels`).
-    pub fn channel(&self, channel: u32) -> impl Iterator<Item = f64> + '_ {
+    pub(crate) fn channel(&self, channel: u32) -> impl Iterator<Item = f64> + '_ {
         let stride = usize::from(self.channels);
         self.samples
             .iter()

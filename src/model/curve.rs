@@ -35,7 +35,7 @@ struct Edge {
 /// Why table data (x values and curve values) cannot make a [`Curve::table`]. The caller
 /// (the preset reader) names the file and the field.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
-pub enum TableError {
+pub(crate) enum TableError {
     /// The two lists differ in length.
     #[error("{xs} x values but {ys} curve values")]
     LengthMismatch {
@@ -119,7 +119,7 @@ impl Curve {
     }
 
     /// Checks table data; returns the reason it is unusable.
-    pub fn check_table(xs: &[f64], ys: &[f64]) -> Result<(), TableError> {
+    pub(crate) fn check_table(xs: &[f64], ys: &[f64]) -> Result<(), TableError> {
         if xs.len() != ys.len() {
             return Err(TableError::LengthMismatch {
                 xs: xs.len(),
@@ -179,7 +179,7 @@ impl Curve {
     }
 
     /// Whether the curve is marked as a positive quantity.
-    pub fn is_positive(&self) -> bool {
+    pub(crate) fn is_positive(&self) -> bool {
         self.positive
     }
 
@@ -188,14 +188,8 @@ impl Curve {
         (self.lo.x, self.hi.x)
     }
 
-    /// Whether `x_m` lies inside the data range.
-    #[inline]
-    pub fn in_range(&self, x_m: f64) -> bool {
-        x_m >= self.lo.x && x_m <= self.hi.x
-    }
-
     /// Whether the curve does not depend on x.
-    pub fn is_constant(&self) -> bool {
+    pub(crate) fn is_constant(&self) -> bool {
         matches!(&self.shape, Shape::Polynomial(c) if c.len() == 1)
     }
 
@@ -296,7 +290,7 @@ impl Curve {
 
     /// The polynomial coefficients (ascending powers of x in m) when the curve is a polynomial
     /// (a constant is one of degree 0).
-    pub fn polynomial_coeffs(&self) -> Option<&[f64]> {
+    pub(crate) fn polynomial_coeffs(&self) -> Option<&[f64]> {
         match &self.shape {
             Shape::Polynomial(c) => Some(c),
             Shape::Table { .. } => None,
@@ -304,52 +298,16 @@ impl Curve {
     }
 
     /// The knots `(x_m, values)` when the curve is a table.
-    pub fn table_points(&self) -> Option<(&[f64], &[f64])> {
+    pub(crate) fn table_points(&self) -> Option<(&[f64], &[f64])> {
         match &self.shape {
             Shape::Table { xs, ys, .. } => Some((xs, ys)),
             Shape::Polynomial(_) => None,
         }
     }
 
-    /// This curve plus the polynomial `add` (ascending powers of x in m), in the curve's own
-    /// family: a polynomial stays a polynomial over its range (degree the larger of the two), a
-    /// table adds `add` at its knots, a constant becomes a polynomial over `range_m`. With
-    /// `add` all zero the result equals `self`. The "positive" mark is kept.
-    pub fn plus_polynomial(&self, add: &[f64], range_m: (f64, f64)) -> Curve {
-        if add.iter().all(|a| *a == 0.0) {
-            return self.clone();
-        }
-        let out = match &self.shape {
-            Shape::Polynomial(c) => {
-                let n = c.len().max(add.len());
-                let sum: Vec<f64> = (0..n)
-                    .map(|k| c.get(k).copied().unwrap_or(0.0) + add.get(k).copied().unwrap_or(0.0))
-                    .collect();
-                let range = if self.is_constant() {
-                    range_m
-                } else {
-                    self.range_m()
-                };
-                Curve::polynomial(sum, range)
-            }
-            Shape::Table { xs, ys, .. } => {
-                let ys = xs
-                    .iter()
-                    .zip(ys)
-                    .map(|(x, y)| y + horner_with_slope(add, *x).0)
-                    .collect();
-                Curve::table(xs.clone(), ys)
-            }
-        };
-        Curve {
-            positive: self.positive,
-            ..out
-        }
-    }
-
     /// Minimum and maximum of the value over the data range (sampled densely; for a constant
     /// the value itself).
-    pub fn min_max_in_range(&self) -> (f64, f64) {
+    pub(crate) fn min_max_in_range(&self) -> (f64, f64) {
         if !self.lo.x.is_finite() || !self.hi.x.is_finite() {
             let v = self.rest();
             return (v, v);

@@ -232,7 +232,7 @@ impl Strengths {
 #[error("unknown effect `{key}` (known: {}, or all / none)", known_keys())]
 pub struct UnknownEffect {
     /// The name as written (trimmed).
-    pub key: String,
+    pub(crate) key: String,
 }
 
 fn known_keys() -> String {

@@ -1,16 +1,19 @@
 //! What a loudspeaker is: parameters, curves, effects. No notion of time step.
 
-pub mod curve;
-pub mod effects;
-pub mod model_json;
-pub mod preset;
-pub mod speaker;
+pub(crate) mod curve;
+pub(crate) mod effects;
+pub(crate) mod model_json;
+pub(crate) mod preset;
+pub(crate) mod speaker;
 
-pub use curve::{Curve, TableError};
-pub use effects::{Effect, EffectInfo, Owns, Strengths, UnknownEffect, EFFECT_COUNT};
+pub use curve::Curve;
+pub use effects::UnknownEffect;
+pub use effects::{Effect, EffectInfo, Owns, Strengths, EFFECT_COUNT};
 pub use preset::PresetError;
+pub use speaker::EnclosureParseError;
+pub use speaker::Invalid;
 pub use speaker::{
-    Chamber, Creep, CreepElement, CreepForm, Enclosure, EnclosureParseError, Invalid, Port,
-    Speaker, Thermal, AIR_DENSITY_KG_M3, GAMMA_AIR, MAX_MIC_DISTANCE_M, PLAUSIBLE_RANGES,
-    SPEED_OF_SOUND_M_S, STATIC_PRESSURE_PA,
+    Chamber, Creep, CreepElement, CreepForm, Enclosure, Port, Speaker, Thermal, AIR_DENSITY_KG_M3,
+    MAX_MIC_DISTANCE_M, SPEED_OF_SOUND_M_S,
 };
+pub(crate) use speaker::{GAMMA_AIR, STATIC_PRESSURE_PA};

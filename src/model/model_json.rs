@@ -94,7 +94,7 @@ impl Speaker {
     }
 
     /// Parses model JSON text; `origin` names it in errors.
-    pub fn from_model_json_str(
+    pub(crate) fn from_model_json_str(
         text: &str,
         origin: &str,
     ) -> Result<(Speaker, Strengths), PresetError> {

@@ -10,11 +10,11 @@ pub const AIR_DENSITY_KG_M3: f64 = 1.204;
 /// Speed of sound (m/s), as in the reference renders.
 pub const SPEED_OF_SOUND_M_S: f64 = 343.2;
 /// Static air pressure (Pa) for the adiabatic law `p·V^γ = const`.
-pub const STATIC_PRESSURE_PA: f64 = 101_325.0;
+pub(crate) const STATIC_PRESSURE_PA: f64 = 101_325.0;
 /// Adiabatic exponent of air.
-pub const GAMMA_AIR: f64 = 1.4;
+pub(crate) const GAMMA_AIR: f64 = 1.4;
 /// Temperature coefficient of copper resistance (1/K), model.md.
-pub const ALPHA_COPPER_PER_K: f64 = 0.00393;
+pub(crate) const ALPHA_COPPER_PER_K: f64 = 0.00393;
 
 /// Largest microphone distance accepted (m): it sizes the engine's propagation-delay line
 /// (`r/c` times the internal rate: at most 15 M samples, 120 MB, at 256 × 1 MHz).
@@ -24,7 +24,7 @@ pub const MAX_MIC_DISTANCE_M: f64 = 20.0;
 /// `(field, lowest, highest, unit)`. Wide enough for everything from a micro speaker to a
 /// 21-inch subwoofer; values outside (e.g. `mms_g = 1e-300`, `le_h = 1e-300`,
 /// `alpha_per_k = 1e300`) are typing or unit errors that also make the model unintegrable.
-pub const PLAUSIBLE_RANGES: [(&str, f64, f64, &str); 13] = [
+pub(crate) const PLAUSIBLE_RANGES: [(&str, f64, f64, &str); 13] = [
     ("re", 1e-3, 1e4, "Ω"),
     ("mms", 1e-6, 100.0, "kg"),
     ("rms", 0.0, 1e5, "kg/s"),
@@ -67,7 +67,7 @@ pub struct CreepElement {
 }
 
 /// Maximum number of creep elements the engine integrates.
-pub const MAX_CREEP_ELEMENTS: usize = 3;
+pub(crate) const MAX_CREEP_ELEMENTS: usize = 3;
 
 /// How the creep elements connect to the suspension stiffness Kms(x). Both are linear
 /// visco-elastic chains that can represent the same small-signal creep (a Prony series);
@@ -89,7 +89,7 @@ pub enum CreepForm {
 
 impl CreepForm {
     /// Key in presets: `series_kelvin_voigt` or `parallel_maxwell`.
-    pub fn key(self) -> &'static str {
+    pub(crate) fn key(self) -> &'static str {
         match self {
             CreepForm::SeriesKelvinVoigt => "series_kelvin_voigt",
             CreepForm::ParallelMaxwell => "parallel_maxwell",
@@ -119,7 +119,7 @@ pub struct Chamber {
 
 impl Chamber {
     /// Acoustic compliance C_A = V/(ρc²) (m³/Pa).
-    pub fn compliance_m3_per_pa(&self) -> f64 {
+    pub(crate) fn compliance_m3_per_pa(&self) -> f64 {
         self.volume_m3 / (AIR_DENSITY_KG_M3 * SPEED_OF_SOUND_M_S * SPEED_OF_SOUND_M_S)
     }
 }
@@ -156,7 +156,7 @@ pub enum Enclosure {
 
 impl Enclosure {
     /// Short key: `infinite_baffle`, `sealed`, `vented`, `bandpass`.
-    pub fn key(&self) -> &'static str {
+    pub(crate) fn key(&self) -> &'static str {
         match self {
             Enclosure::InfiniteBaffle => "infinite_baffle",
             Enclosure::Sealed(_) => "sealed",

@@ -19,7 +19,7 @@ pub struct Figure {
 }
 
 /// Plot label of an effect set key.
-pub fn effect_label(key: &str) -> String {
+pub(crate) fn effect_label(key: &str) -> String {
     match key {
         "all" => "all effects".into(),
         "none" => "linear".into(),

@@ -9,7 +9,7 @@ use super::figures::{effect_label, Figure};
 use super::plot::{PlotSpec, Scale, Series};
 
 /// Escapes text for HTML.
-pub fn escape(s: &str) -> String {
+pub(crate) fn escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -27,15 +27,15 @@ pub struct Page {
 #[derive(Clone, Debug, PartialEq)]
 pub struct DominantRow {
     /// Component ("h2", "d2", …), of the sound pressure.
-    pub component: String,
+    pub(crate) component: String,
     /// Band edges in Hz.
     pub band_hz: (f64, f64),
     /// Mean value with every effect on (ratio).
-    pub all: Option<f64>,
+    pub(crate) all: Option<f64>,
     /// The largest separated contribution: effect key and mean value (ratio).
     pub dominant: Option<(String, f64)>,
     /// The second largest.
-    pub second: Option<(String, f64)>,
+    pub(crate) second: Option<(String, f64)>,
 }
 
 impl Page {
@@ -60,7 +60,7 @@ impl Page {
         self.body += &format!("<div class=\"fig\">{}</div>\n", &svg[start..]);
     }
     /// A table of text cells (escaped), the first row as header.
-    pub fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
+    pub(crate) fn table(&mut self, header: &[&str], rows: &[Vec<String>]) {
         self.body += "<table><tr>";
         for h in header {
             self.body += &format!("<th>{}</th>", escape(h));

@@ -93,7 +93,7 @@ pub enum PlotError {
 
 /// Registers a font for plotters once: `$VOICECOIL_FONT` if set and readable, else DejaVu
 /// Sans embedded by the `dejavu` crate (so no system font package is needed).
-pub fn ensure_font() -> bool {
+pub(crate) fn ensure_font() -> bool {
     static FONT: OnceLock<bool> = OnceLock::new();
     *FONT.get_or_init(|| {
         if let Some(bytes) = std::env::var("VOICECOIL_FONT")
@@ -128,7 +128,7 @@ const COLORS: [RGBColor; 12] = [
 
 /// A log y axis spans at most this many decades below the largest value (a negligible
 /// separated contribution must not squash the others).
-pub const MAX_LOG_DECADES: f64 = 5.0;
+pub(crate) const MAX_LOG_DECADES: f64 = 5.0;
 
 fn usable(series: &[Series], spec: &PlotSpec) -> Vec<Vec<(f64, f64)>> {
     let ok = |v: f64, s: Scale| v.is_finite() && (s == Scale::Linear || v > 0.0);
@@ -339,7 +339,7 @@ where
 }
 
 /// Height of the legend strip below a plot ([`LegendPlace::Below`]), pixels.
-pub const LEGEND_STRIP_PX: u32 = 40;
+pub(crate) const LEGEND_STRIP_PX: u32 = 40;
 
 /// The legend as one row of entries (a line sample, then the label) left to right, centred
 /// vertically in `area`.
@@ -441,7 +441,7 @@ pub fn render_svg_sized(
 }
 
 /// [`render_svg`] with colours and legend place of its own.
-pub fn render_svg_with(
+pub(crate) fn render_svg_with(
     spec: &PlotSpec,
     look: &Look,
     series: &[Series],
@@ -501,7 +501,7 @@ pub fn tick_label(v: f64, scale: Scale) -> String {
 /// A tick label on an axis spanning `span` (in axis units): on a log axis [`tick_label`]; on
 /// a linear axis enough decimals that neighbouring ticks (about a twentieth of the span
 /// apart, or more) never print alike, trailing zeros dropped.
-pub fn axis_tick_label(v: f64, scale: Scale, span: f64) -> String {
+pub(crate) fn axis_tick_label(v: f64, scale: Scale, span: f64) -> String {
     if scale == Scale::Log || !span.is_finite() || span <= 0.0 {
         return tick_label(v, scale);
     }
@@ -533,7 +533,7 @@ fn trim(v: f64) -> String {
 }
 
 /// Converts a distortion ratio to the unit of a plot: percent or dB (20·log10).
-pub fn ratio_in(ratio: f64, db: bool) -> f64 {
+pub(crate) fn ratio_in(ratio: f64, db: bool) -> f64 {
     if db {
         20.0 * ratio.log10()
     } else {

@@ -3,7 +3,7 @@
 use super::model::{Response, C64};
 
 /// True when `f_hz` is finite, non-negative and strictly increasing (a frequency grid).
-pub fn valid_grid(f_hz: &[f64]) -> bool {
+pub(crate) fn valid_grid(f_hz: &[f64]) -> bool {
     f_hz.iter().all(|f| f.is_finite() && *f >= 0.0) && f_hz.windows(2).all(|w| w[1] > w[0])
 }
 
@@ -38,7 +38,7 @@ impl TransferKind {
     }
 
     /// True for the mechanical (cone motion) transfer functions.
-    pub fn is_motion(self) -> bool {
+    pub(crate) fn is_motion(self) -> bool {
         self != TransferKind::Impedance
     }
 }
@@ -47,13 +47,13 @@ impl TransferKind {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Transfer {
     /// Which transfer function.
-    pub kind: TransferKind,
+    pub(crate) kind: TransferKind,
     /// Frequencies (Hz), strictly increasing, > 0.
     pub f_hz: Vec<f64>,
     /// Values (complex; for magnitude-only data the imaginary part is 0).
     pub value: Vec<C64>,
     /// Whether the phase is measured (false: only |value| carries information).
-    pub has_phase: bool,
+    pub(crate) has_phase: bool,
 }
 
 impl Transfer {
@@ -65,7 +65,7 @@ impl Transfer {
     }
 
     /// Linear interpolation of |value| at `f_hz` (clamped to the ends of the grid).
-    pub fn magnitude_at(&self, f_hz: f64) -> f64 {
+    pub(crate) fn magnitude_at(&self, f_hz: f64) -> f64 {
         let k = self.f_hz.partition_point(|f| *f < f_hz);
         if k == 0 {
             return self.value[0].norm();
@@ -97,7 +97,7 @@ impl SmallSignalData {
     }
 
     /// The measured motion transfer (velocity or displacement per volt), if any.
-    pub fn motion(&self) -> Option<&Transfer> {
+    pub(crate) fn motion(&self) -> Option<&Transfer> {
         self.transfers.iter().find(|t| t.kind.is_motion())
     }
 }

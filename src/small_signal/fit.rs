@@ -38,7 +38,7 @@ pub enum Variant {
 
 impl Variant {
     /// All variants in fitting order.
-    pub const ALL: [Variant; 3] = [Variant::Le, Variant::L2R2, Variant::Creep];
+    pub(crate) const ALL: [Variant; 3] = [Variant::Le, Variant::L2R2, Variant::Creep];
 
     /// Label for tables.
     pub fn label(self) -> &'static str {
@@ -50,7 +50,7 @@ impl Variant {
     }
 
     /// Key for the command line: `le`, `l2r2`, `creep`.
-    pub fn key(self) -> &'static str {
+    pub(crate) fn key(self) -> &'static str {
         match self {
             Variant::Le => "le",
             Variant::L2R2 => "l2r2",
@@ -128,7 +128,7 @@ pub struct ParamSet {
     /// The model (its creep elements follow λ).
     pub model: LinearModel,
     /// Knudsen–Jensen λ; 0 = no creep.
-    pub lambda: f64,
+    pub(crate) lambda: f64,
 }
 
 impl ParamSet {
@@ -205,7 +205,7 @@ pub struct BandError {
     /// RMS over log frequency of the phase error (degrees), when the phase is measured.
     pub rms_phase_deg: Option<f64>,
     /// Measured points in the band.
-    pub points: usize,
+    pub(crate) points: usize,
 }
 
 /// A fitted variant.
@@ -281,7 +281,7 @@ fn residuals(model: &LinearModel, pts: &[Point]) -> Vec<f64> {
 }
 
 /// Error of `model` against `t` over `band_hz`.
-pub fn band_error(model: &LinearModel, t: &Transfer, band_hz: (f64, f64)) -> BandError {
+pub(crate) fn band_error(model: &LinearModel, t: &Transfer, band_hz: (f64, f64)) -> BandError {
     let range = t.band(band_hz.0, band_hz.1);
     let w = log_weights(t, range.clone());
     let (mut sum_w, mut sum_mag, mut sum_ph, mut max_mag) = (0.0, 0.0, 0.0, 0.0f64);
@@ -307,7 +307,7 @@ pub fn band_error(model: &LinearModel, t: &Transfer, band_hz: (f64, f64)) -> Ban
 
 /// The error table of a model: impedance below and above 1 kHz (within its band), motion over
 /// its band and over its part below half the resonance (where creep shows).
-pub fn error_table(
+pub(crate) fn error_table(
     model: &LinearModel,
     data: &SmallSignalData,
     bands: &FitBands,
@@ -340,7 +340,7 @@ pub fn error_table(
 /// |Z| below the peak, fs and Zmax from the peak, Qms and Qes from the −3 dB-type points at
 /// `|Z| = √(Re·Zmax)`, Le from |Z| at the top of the band (≤ 1 kHz), Bl from
 /// `|V/U|(fs) = (Zmax − Re)/(Zmax·Bl)`, then Rms, Mms, Kms.
-pub fn initial_guess(
+pub(crate) fn initial_guess(
     data: &SmallSignalData,
     bands: &FitBands,
 ) -> Result<LinearModel, SmallSignalError> {
@@ -440,7 +440,7 @@ fn bounds(p: Param, start: f64) -> (f64, f64) {
 
 /// Fits `variant` from `start` (its L2, R2, λ are given start values when they are 0).
 /// `split_fs_hz` places the low-frequency motion band of the error table (below its half).
-pub fn fit_variant(
+pub(crate) fn fit_variant(
     data: &SmallSignalData,
     variant: Variant,
     start: &ParamSet,

@@ -17,11 +17,11 @@ use std::path::Path;
 #[derive(Clone, Debug, PartialEq)]
 pub struct LpmCurve {
     /// Its name in the export (`Measured`, `Fitted`, …).
-    pub name: String,
+    pub(crate) name: String,
     /// Its unit as written (`Ohm`, `mm/V`).
-    pub unit: String,
+    pub(crate) unit: String,
     /// Frequencies (Hz).
-    pub f_hz: Vec<f64>,
+    pub(crate) f_hz: Vec<f64>,
     /// Values in `unit`.
     pub values: Vec<f64>,
 }
@@ -30,9 +30,9 @@ pub struct LpmCurve {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LpmExport {
     /// The file's title line.
-    pub title: String,
+    pub(crate) title: String,
     /// The curves, in column order.
-    pub curves: Vec<LpmCurve>,
+    pub(crate) curves: Vec<LpmCurve>,
 }
 
 /// The text of `path`; the error names the file.
@@ -120,7 +120,7 @@ impl LpmExport {
     }
 
     /// Which transfer function the export holds, from its title and unit.
-    pub fn kind(&self) -> Option<TransferKind> {
+    pub(crate) fn kind(&self) -> Option<TransferKind> {
         let t = self.title.to_ascii_lowercase();
         if t.contains("impedance") {
             Some(TransferKind::Impedance)
@@ -217,9 +217,9 @@ pub struct KlippelTs {
     /// Re (Ω).
     pub re_ohm: f64,
     /// Le (H).
-    pub le_h: f64,
+    pub(crate) le_h: f64,
     /// Qms.
-    pub qms: f64,
+    pub(crate) qms: f64,
     /// Mms (kg).
     pub mms_kg: f64,
     /// Cms (m/N).
@@ -227,7 +227,7 @@ pub struct KlippelTs {
     /// Bl (N/A).
     pub bl_n_per_a: f64,
     /// Sd (m²), if listed.
-    pub sd_m2: Option<f64>,
+    pub(crate) sd_m2: Option<f64>,
 }
 
 impl KlippelTs {

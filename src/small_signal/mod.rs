@@ -5,14 +5,14 @@
 //! Flow: [`npz::read_npz`] or [`lpm::read_lpm_dir`] → [`SmallSignalData`] →
 //! [`fit::fit_all`] → [`fit::Fitted`] per [`fit::Variant`] → [`fragment::preset_fragment`].
 
-pub mod data;
+pub(crate) mod data;
 mod error;
 pub mod fit;
 pub mod fragment;
 pub mod lpm;
-pub mod model;
+pub(crate) mod model;
 pub mod npz;
 
 pub use data::{SmallSignalData, Transfer, TransferKind};
 pub use error::SmallSignalError;
-pub use model::{knudsen_jensen_creep, LinearModel, Response, C64};
+pub use model::{LinearModel, Response, C64};

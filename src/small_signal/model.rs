@@ -27,7 +27,7 @@ use std::f64::consts::PI;
 pub type C64 = Complex<f64>;
 
 /// Number of Kelvin–Voigt elements that approximate Knudsen–Jensen creep (as the preset does).
-pub const KNUDSEN_JENSEN_ELEMENTS: usize = 3;
+pub(crate) const KNUDSEN_JENSEN_ELEMENTS: usize = 3;
 
 /// The linear parameters of the lumped model, SI units.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,9 +37,9 @@ pub struct LinearModel {
     /// Voice-coil inductance Le (H).
     pub le_h: f64,
     /// Para-inductance L2 (H); 0 = no L2R2 branch.
-    pub l2_h: f64,
+    pub(crate) l2_h: f64,
     /// Eddy-current resistance R2 parallel to L2 (Ω).
-    pub r2_ohm: f64,
+    pub(crate) r2_ohm: f64,
     /// Force factor Bl (N/A).
     pub bl_n_per_a: f64,
     /// Moving mass Mms (kg).
@@ -49,11 +49,11 @@ pub struct LinearModel {
     /// Mechanical resistance Rms (N·s/m).
     pub rms_kg_per_s: f64,
     /// Creep elements in series with the suspension (empty = no creep).
-    pub creep: Vec<CreepElement>,
+    pub(crate) creep: Vec<CreepElement>,
     /// Creep branches (Maxwell) in parallel with the suspension (empty = none).
-    pub creep_parallel: Vec<CreepElement>,
+    pub(crate) creep_parallel: Vec<CreepElement>,
     /// Effective radiating area Sd (m²); used only by an enclosure.
-    pub sd_m2: f64,
+    pub(crate) sd_m2: f64,
     /// Acoustic load.
     pub enclosure: Enclosure,
 }
@@ -72,7 +72,7 @@ pub struct Response {
 /// Knudsen–Jensen creep `C(f) = C0·(1 − λ·log10(f/fs))` approximated as the preset loader
 /// does (`[creep] lambda`, model.md): three Kelvin–Voigt elements, one per decade below fs with
 /// corners at fs/√10, fs/10^1.5, fs/10^2.5, each adding the compliance λ·Cms(0) at DC.
-pub fn knudsen_jensen_creep(lambda: f64, kms_n_per_m: f64, fs_hz: f64) -> Vec<CreepElement> {
+pub(crate) fn knudsen_jensen_creep(lambda: f64, kms_n_per_m: f64, fs_hz: f64) -> Vec<CreepElement> {
     let k_n_per_m = kms_n_per_m / lambda;
     (0..KNUDSEN_JENSEN_ELEMENTS)
         .map(|decade| {
@@ -99,7 +99,7 @@ fn parallel(a: C64, b: C64) -> C64 {
 }
 
 /// Acoustic impedance the enclosure presents to the cone (Pa·s/m³); 0 for an infinite baffle.
-pub fn box_impedance(e: &Enclosure, s: C64) -> C64 {
+pub(crate) fn box_impedance(e: &Enclosure, s: C64) -> C64 {
     match e {
         Enclosure::InfiniteBaffle => C64::new(0.0, 0.0),
         Enclosure::Sealed(c) => chamber_impedance(c, s),
@@ -209,7 +209,7 @@ impl LinearModel {
     }
 
     /// Mechanical impedance `Zm(s)` seen by the force Bl·i, box included (N·s/m).
-    pub fn mechanical_impedance(&self, s: C64) -> C64 {
+    pub(crate) fn mechanical_impedance(&self, s: C64) -> C64 {
         s * self.mms_kg
             + self.rms_kg_per_s
             + self.stiffness(s) / s
@@ -217,7 +217,7 @@ impl LinearModel {
     }
 
     /// Blocked electrical impedance `Re + s·Le + (s·L2 ∥ R2)` (Ω).
-    pub fn blocked_impedance(&self, s: C64) -> C64 {
+    pub(crate) fn blocked_impedance(&self, s: C64) -> C64 {
         let l2r2 = if self.l2_h > 0.0 {
             parallel(s * self.l2_h, C64::new(self.r2_ohm, 0.0))
         } else {

@@ -15,7 +15,7 @@ use std::f64::consts::PI;
 
 /// A drive-voltage signal.
 #[derive(Clone, Debug, PartialEq)]
-pub enum Signal {
+pub(crate) enum Signal {
     /// `peak_v · sin(2π f t)`.
     Sine {
         /// Frequency (Hz).
@@ -68,9 +68,9 @@ pub enum Signal {
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stimulus {
     /// The signal.
-    pub signal: Signal,
+    pub(crate) signal: Signal,
     /// Raised-cosine fade-in duration (s).
-    pub fade_in_s: f64,
+    pub(crate) fade_in_s: f64,
 }
 
 fn parse_freq(w: &str) -> Result<f64, StimulusError> {
@@ -333,7 +333,7 @@ impl Stimulus {
     /// signals that are a formula of time (sine, two-tone, silence), so that a long signal can
     /// be produced block by block in bounded memory. `None` for pink noise, which exists only
     /// as a whole period (one inverse FFT; [`Stimulus::samples`] hands it out).
-    pub fn sample_at(&self, sample_rate_hz: f64, k: usize) -> Option<f32> {
+    pub(crate) fn sample_at(&self, sample_rate_hz: f64, k: usize) -> Option<f32> {
         let t = k as f64 / sample_rate_hz;
         let v = match &self.signal {
             Signal::Sine { freq_hz, peak_v } => peak_v * (2.0 * PI * freq_hz * t).sin(),
@@ -396,11 +396,6 @@ impl Samples {
         self.next += n;
         n
     }
-
-    /// Samples still to come.
-    pub fn remaining(&self) -> usize {
-        self.total - self.next
-    }
 }
 
 /// Raised-cosine fade-in gain of sample `k` of a `fade`-sample fade.
@@ -410,7 +405,7 @@ fn fade_gain(k: usize, fade: usize) -> f64 {
 
 /// Largest drive voltage the engine passes to the model (V); it clips beyond
 /// ([`crate::engine::processor::MAX_VOLTS`]).
-pub const MAX_DRIVE_VOLTS: f64 = crate::engine::processor::MAX_VOLTS;
+pub(crate) const MAX_DRIVE_VOLTS: f64 = crate::engine::processor::MAX_VOLTS;
 
 fn check_peak(peak_v: f64) -> Result<(), StimulusError> {
     if peak_v.is_finite() && peak_v <= MAX_DRIVE_VOLTS {

@@ -37,7 +37,7 @@ pub enum TestKind {
 
 impl TestKind {
     /// The compared components.
-    pub fn components(&self) -> &'static [&'static str] {
+    pub(crate) fn components(&self) -> &'static [&'static str] {
         match self {
             TestKind::Harmonic => &["HD2", "HD3", "HD4", "HD5"],
             TestKind::TwoTone { .. } => &["Ld2", "Ld3"],
@@ -47,7 +47,7 @@ impl TestKind {
 
 /// Where a test-signal statement came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-pub enum Stated {
+pub(crate) enum Stated {
     /// The CSV's comment lines.
     Csv,
     /// The command line.
@@ -60,19 +60,19 @@ pub enum Stated {
 #[derive(Clone, Debug)]
 pub struct CurveSet {
     /// The file (for messages and reports).
-    pub origin: String,
+    pub(crate) origin: String,
     /// Harmonic or two-tone, with the test signal.
-    pub kind: TestKind,
+    pub(crate) kind: TestKind,
     /// Where the test signal came from.
-    pub signal_stated: Stated,
+    pub(crate) signal_stated: Stated,
     /// The curves (dB).
     pub curves: DistortionCurves,
     /// Voltage of each level, V rms (levels without one are not compared).
-    pub level_voltage_v_rms: BTreeMap<String, f64>,
+    pub(crate) level_voltage_v_rms: BTreeMap<String, f64>,
     /// Stated bass-tone excursion (one way, mm) per level, when the file states one.
     pub stated_bass_excursion_mm: BTreeMap<String, f64>,
     /// Excitation frequencies compared: from, to (Hz) and points per octave.
-    pub grid: FrequencyGrid,
+    pub(crate) grid: FrequencyGrid,
 }
 
 /// Excitation frequencies at which curves are compared.
@@ -88,7 +88,7 @@ pub struct FrequencyGrid {
 
 impl FrequencyGrid {
     /// The frequencies, Hz.
-    pub fn frequencies(&self) -> Vec<f64> {
+    pub(crate) fn frequencies(&self) -> Vec<f64> {
         let n_oct = (self.f_hi_hz / self.f_lo_hz).log2();
         let count = (n_oct * self.per_octave + 1e-9).floor() as usize + 1;
         (0..count)
@@ -114,14 +114,14 @@ pub struct SetOptions {
 }
 
 /// Default harmonic grid: 25 Hz … 1.6 kHz, 2 points per octave.
-pub const HARMONIC_GRID: FrequencyGrid = FrequencyGrid {
+pub(crate) const HARMONIC_GRID: FrequencyGrid = FrequencyGrid {
     f_lo_hz: 25.0,
     f_hi_hz: 1600.0,
     per_octave: 2.0,
 };
 
 /// Default two-tone grid (voice tone): 200 Hz … 3.2 kHz, 2 points per octave.
-pub const TWO_TONE_GRID: FrequencyGrid = FrequencyGrid {
+pub(crate) const TWO_TONE_GRID: FrequencyGrid = FrequencyGrid {
     f_lo_hz: 200.0,
     f_hi_hz: 3200.0,
     per_octave: 2.0,
@@ -167,17 +167,17 @@ pub enum CurveSetError {
 
 /// The statements found in a CSV's comment lines.
 #[derive(Clone, Debug, Default, PartialEq)]
-pub struct CsvStatements {
+pub(crate) struct CsvStatements {
     /// `two_tone_ratio`.
-    pub two_tone_ratio: Option<f64>,
+    pub(crate) two_tone_ratio: Option<f64>,
     /// `level_voltage_is`.
-    pub level_voltage_is: Option<LevelVoltage>,
+    pub(crate) level_voltage_is: Option<LevelVoltage>,
     /// `bass_hz`.
-    pub bass_hz: Option<f64>,
+    pub(crate) bass_hz: Option<f64>,
     /// `level_voltage_v_rms`.
-    pub level_voltage_v_rms: BTreeMap<String, f64>,
+    pub(crate) level_voltage_v_rms: BTreeMap<String, f64>,
     /// `bass_excursion_mm`.
-    pub bass_excursion_mm: BTreeMap<String, f64>,
+    pub(crate) bass_excursion_mm: BTreeMap<String, f64>,
 }
 
 /// Parses `each` / `total`.
@@ -233,7 +233,7 @@ pub fn parse_level_map(text: &str) -> Result<BTreeMap<String, f64>, LevelMapErro
 
 impl CsvStatements {
     /// Reads the statements of `text` (`origin` names the file in errors).
-    pub fn parse(text: &str, origin: &str) -> Result<CsvStatements, CurveSetError> {
+    pub(crate) fn parse(text: &str, origin: &str) -> Result<CsvStatements, CurveSetError> {
         let mut s = CsvStatements::default();
         for (idx, line) in text.lines().enumerate() {
             let Some(body) = line.trim_start().strip_prefix('#') else {
@@ -317,7 +317,7 @@ impl CurveSet {
     }
 
     /// A set from parsed curves and statements (`origin` names the source).
-    pub fn from_parts(
+    pub(crate) fn from_parts(
         origin: &str,
         curves: DistortionCurves,
         st: &CsvStatements,
@@ -419,7 +419,7 @@ impl CurveSet {
     }
 
     /// Levels with a voltage, in the file's order.
-    pub fn levels(&self) -> Vec<(String, f64)> {
+    pub(crate) fn levels(&self) -> Vec<(String, f64)> {
         self.curves
             .levels()
             .into_iter()
@@ -430,7 +430,7 @@ impl CurveSet {
     /// The measured value (dB) of `component` at `level` and `freq_hz`: the digitised
     /// curve, else the reconstructed one (`Ld2_reconstructed`), interpolated in log f
     /// across gaps of at most 1/12 octave.
-    pub fn measured_db(&self, level: &str, component: &str, freq_hz: f64) -> Option<f64> {
+    pub(crate) fn measured_db(&self, level: &str, component: &str, freq_hz: f64) -> Option<f64> {
         use crate::compare::distortion_csv::interpolate_log_f;
         let max_gap = 1.0 / 12.0;
         interpolate_log_f(&self.curves.curve(level, component), freq_hz, max_gap).or_else(|| {

@@ -107,47 +107,47 @@ pub struct Fitted {
 #[derive(Clone, Debug, Serialize)]
 pub struct CurveCandidate {
     /// Effect key.
-    pub effect_key: String,
+    pub(crate) effect_key: String,
     /// Label ("Le(i)", "Kms(x) (richer curve)").
-    pub label: String,
+    pub(crate) label: String,
     /// Add or refit richer.
-    pub change: Change,
+    pub(crate) change: Change,
     /// Number of fitted parameters.
-    pub added_params: usize,
+    pub(crate) added_params: usize,
     /// Fitted parameters (normalised, see [`crate::fit::params`]).
-    pub params: Vec<(String, f64)>,
+    pub(crate) params: Vec<(String, f64)>,
     /// Held-out errors.
-    pub heldout: ErrorStats,
+    pub(crate) heldout: ErrorStats,
     /// Held-out errors per band.
-    pub heldout_by_band: Vec<ErrorStats>,
+    pub(crate) heldout_by_band: Vec<ErrorStats>,
     /// Reduction of the held-out RMS error vs the base, dB.
-    pub reduction_db: f64,
+    pub(crate) reduction_db: f64,
     /// Reduction minus the parameter penalty, dB.
-    pub score_db: f64,
+    pub(crate) score_db: f64,
     /// Passes the significance judgement.
     pub significant: bool,
     /// Residual evaluations of its fit.
-    pub evaluations: usize,
+    pub(crate) evaluations: usize,
     /// Wall time of its fit, s.
-    pub seconds: f64,
+    pub(crate) seconds: f64,
     /// The fitted model.
     #[serde(skip)]
-    pub fitted: Option<Fitted>,
+    pub(crate) fitted: Option<Fitted>,
 }
 
 /// What a present effect contributes: the held-out errors with it switched off.
 #[derive(Clone, Debug, Serialize)]
-pub struct Contribution {
+pub(crate) struct Contribution {
     /// Effect key.
-    pub effect_key: String,
+    pub(crate) effect_key: String,
     /// Label.
-    pub label: String,
+    pub(crate) label: String,
     /// Held-out errors without it.
-    pub heldout_without: ErrorStats,
+    pub(crate) heldout_without: ErrorStats,
     /// Per band, without it.
-    pub by_band_without: Vec<ErrorStats>,
+    pub(crate) by_band_without: Vec<ErrorStats>,
     /// Per band at each set's highest level, without it and with it (median |error|, dB).
-    pub top_level_by_band: Vec<(f64, f64)>,
+    pub(crate) top_level_by_band: Vec<(f64, f64)>,
 }
 
 /// The bass-tone excursion of a two-tone level: stated (e.g. a "calculated Xmax") and the
@@ -197,78 +197,78 @@ pub struct CurveVerdict {
 
 /// One row of the report: a set, component, band and level, before and after.
 #[derive(Clone, Debug, Serialize)]
-pub struct GroupRow {
+pub(crate) struct GroupRow {
     /// Curve set index.
-    pub set: usize,
+    pub(crate) set: usize,
     /// Component.
-    pub component: &'static str,
+    pub(crate) component: &'static str,
     /// Band label.
-    pub band: &'static str,
+    pub(crate) band: &'static str,
     /// Level label.
-    pub level: String,
+    pub(crate) level: String,
     /// Errors of the base model (all points of the group).
-    pub before: ErrorStats,
+    pub(crate) before: ErrorStats,
     /// Errors after the best candidate (the base when none is significant).
-    pub after: ErrorStats,
+    pub(crate) after: ErrorStats,
     /// Left out of the fits (outside the lumped model).
-    pub excluded: bool,
+    pub(crate) excluded: bool,
 }
 
 /// A set's summary for the report.
 #[derive(Clone, Debug, Serialize)]
-pub struct SetInfo {
+pub(crate) struct SetInfo {
     /// File.
-    pub origin: String,
+    pub(crate) origin: String,
     /// Test kind and signal.
-    pub kind: TestKind,
+    pub(crate) kind: TestKind,
     /// Where the signal came from.
-    pub signal_stated: data::Stated,
+    pub(crate) signal_stated: data::Stated,
     /// Levels and voltages.
-    pub levels: Vec<(String, f64)>,
+    pub(crate) levels: Vec<(String, f64)>,
     /// Grid.
-    pub grid: FrequencyGrid,
+    pub(crate) grid: FrequencyGrid,
 }
 
 /// The outcome of a curve diagnosis.
 #[derive(Clone, Debug, Serialize)]
 pub struct CurveDiagnosis {
     /// The sets.
-    pub sets: Vec<SetInfo>,
+    pub(crate) sets: Vec<SetInfo>,
     /// Simulated excitations.
     pub excitations: Vec<Excitation>,
     /// Compared values.
     pub targets: Vec<Target>,
     /// Base predictions, one per excitation.
-    pub base_predictions: Vec<Prediction>,
+    pub(crate) base_predictions: Vec<Prediction>,
     /// Predictions of the best significant candidate, one per excitation.
-    pub best_predictions: Option<Vec<Prediction>>,
+    pub(crate) best_predictions: Option<Vec<Prediction>>,
     /// Held-out errors of the base (targets not excluded).
-    pub base_heldout: ErrorStats,
+    pub(crate) base_heldout: ErrorStats,
     /// Per band.
-    pub base_heldout_by_band: Vec<ErrorStats>,
+    pub(crate) base_heldout_by_band: Vec<ErrorStats>,
     /// Candidates, best first.
     pub candidates: Vec<CurveCandidate>,
     /// What each present effect contributes.
-    pub contributions: Vec<Contribution>,
+    pub(crate) contributions: Vec<Contribution>,
     /// Slope tests of the base.
     pub slope_before: Vec<SlopeTest>,
     /// Slope tests after the best candidate.
-    pub slope_after: Vec<SlopeTest>,
+    pub(crate) slope_after: Vec<SlopeTest>,
     /// Report rows.
-    pub groups: Vec<GroupRow>,
+    pub(crate) groups: Vec<GroupRow>,
     /// The (set, component, band) with the largest held-out median |error| of the base, and
     /// its held-out median |error| before and after (dB).
     pub worst_group: Option<(usize, &'static str, &'static str, f64, f64)>,
     /// Test-signal checks.
-    pub excursion_checks: Vec<ExcursionCheck>,
+    pub(crate) excursion_checks: Vec<ExcursionCheck>,
     /// Covered excursion (m) and peak current (A) of the base over all excitations.
-    pub range_m: (f64, f64),
+    pub(crate) range_m: (f64, f64),
     /// Peak current, A.
-    pub i_peak_a: f64,
+    pub(crate) i_peak_a: f64,
     /// The verdict.
     pub verdict: CurveVerdict,
     /// Wall time, s.
-    pub seconds: f64,
+    pub(crate) seconds: f64,
 }
 
 /// Excitation lookup: `which[k]` → `preds[k]`, by excitation index.
@@ -888,7 +888,7 @@ fn judge(
 }
 
 /// The file name of a path (for compact text).
-pub fn short(origin: &str) -> &str {
+pub(crate) fn short(origin: &str) -> &str {
     std::path::Path::new(origin)
         .file_name()
         .and_then(|n| n.to_str())

@@ -27,7 +27,7 @@ fn a1(v: f64) -> String {
 }
 
 /// The test signal of a set, in words.
-pub fn signal_text(d: &CurveDiagnosis, k: usize) -> String {
+pub(crate) fn signal_text(d: &CurveDiagnosis, k: usize) -> String {
     let s = &d.sets[k];
     match s.kind {
         TestKind::Harmonic => "single sine (harmonic distortion)".into(),

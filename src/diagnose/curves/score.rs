@@ -14,50 +14,50 @@ use serde::Serialize;
 #[derive(Clone, Debug, Serialize)]
 pub struct Excitation {
     /// Index of its curve set.
-    pub set: usize,
+    pub(crate) set: usize,
     /// Level label.
-    pub level: String,
+    pub(crate) level: String,
     /// Level voltage, V rms.
-    pub v_rms: f64,
+    pub(crate) v_rms: f64,
     /// Requested (grid) frequency, Hz; the simulation moves it onto a bin.
-    pub f_req_hz: f64,
+    pub(crate) f_req_hz: f64,
     /// In the training half (even grid index) or held out (odd).
-    pub train: bool,
+    pub(crate) train: bool,
 }
 
 /// One compared value: a component of an excitation.
 #[derive(Clone, Debug, Serialize)]
 pub struct Target {
     /// Index of its excitation.
-    pub excitation: usize,
+    pub(crate) excitation: usize,
     /// Component index in [`TestKind::components`].
-    pub component: usize,
+    pub(crate) component: usize,
     /// Component name.
-    pub name: &'static str,
+    pub(crate) name: &'static str,
     /// Frequency simulated (fundamental or voice tone), Hz.
-    pub freq_hz: f64,
+    pub(crate) freq_hz: f64,
     /// Measured, dB.
-    pub measured_db: f64,
+    pub(crate) measured_db: f64,
     /// Left out of fits and scores: its group is outside the lumped model.
-    pub excluded: bool,
+    pub(crate) excluded: bool,
 }
 
 /// A prediction of one excitation.
 #[derive(Clone, Debug, Serialize)]
-pub struct Prediction {
+pub(crate) struct Prediction {
     /// Frequency simulated, Hz.
-    pub freq_hz: f64,
+    pub(crate) freq_hz: f64,
     /// Components in [`TestKind::components`] order, dB.
-    pub components_db: Vec<f64>,
+    pub(crate) components_db: Vec<f64>,
     /// Peaks of the block.
-    pub peaks: SteadyPeaks,
+    pub(crate) peaks: SteadyPeaks,
 }
 
 /// Frequency bands of the report: below 100 Hz, 100–500 Hz, above 500 Hz.
-pub const BANDS: [&str; 3] = ["<100 Hz", "100-500 Hz", ">500 Hz"];
+pub(crate) const BANDS: [&str; 3] = ["<100 Hz", "100-500 Hz", ">500 Hz"];
 
 /// The band index of a frequency.
-pub fn band_of(freq_hz: f64) -> usize {
+pub(crate) fn band_of(freq_hz: f64) -> usize {
     if freq_hz < 100.0 {
         0
     } else if freq_hz <= 500.0 {
@@ -73,7 +73,7 @@ pub fn floored_db(v: f64, floor_db: f64) -> f64 {
 }
 
 /// Predicts excitation `e` of `sets`.
-pub fn predict_one(
+pub(crate) fn predict_one(
     sim: &SteadySim,
     sets: &[CurveSet],
     e: &Excitation,
@@ -100,7 +100,7 @@ pub fn predict_one(
 
 /// Predicts the excitations `which` (indices into `excs`) in parallel; `None` where the
 /// engine refused the model.
-pub fn predict_many(
+pub(crate) fn predict_many(
     spk: &Speaker,
     st: Strengths,
     sets: &[CurveSet],
@@ -118,7 +118,7 @@ pub fn predict_many(
 
 /// The excitations of `sets`: every level with a voltage × the set's grid; alternate
 /// grid points are held out.
-pub fn excitations(sets: &[CurveSet]) -> Vec<Excitation> {
+pub(crate) fn excitations(sets: &[CurveSet]) -> Vec<Excitation> {
     let mut out = Vec::new();
     for (k, s) in sets.iter().enumerate() {
         out.extend(level_grid(k, &s.levels(), &s.grid));
@@ -127,7 +127,7 @@ pub fn excitations(sets: &[CurveSet]) -> Vec<Excitation> {
 }
 
 /// The excitations of set `set` at `levels` (label, V rms) × `grid` (even grid indices train).
-pub fn level_grid(
+pub(crate) fn level_grid(
     set: usize,
     levels: &[(String, f64)],
     grid: &super::data::FrequencyGrid,
@@ -149,7 +149,7 @@ pub fn level_grid(
 
 /// The targets: every component of every excitation that the CSV measures at the
 /// simulated frequency (from a first prediction `preds`, one per excitation).
-pub fn targets(sets: &[CurveSet], excs: &[Excitation], preds: &[Prediction]) -> Vec<Target> {
+pub(crate) fn targets(sets: &[CurveSet], excs: &[Excitation], preds: &[Prediction]) -> Vec<Target> {
     let mut out = Vec::new();
     for (k, (e, p)) in excs.iter().zip(preds).enumerate() {
         let set = &sets[e.set];
@@ -172,7 +172,7 @@ pub fn targets(sets: &[CurveSet], excs: &[Excitation], preds: &[Prediction]) -> 
 }
 
 /// Error `floored(predicted) − floored(measured)` of a target, dB.
-pub fn error_db(t: &Target, preds: &[Option<&Prediction>], floor_db: f64) -> Option<f64> {
+pub(crate) fn error_db(t: &Target, preds: &[Option<&Prediction>], floor_db: f64) -> Option<f64> {
     let p = preds[t.excitation]?;
     let v = p.components_db[t.component];
     v.is_finite()
@@ -180,7 +180,7 @@ pub fn error_db(t: &Target, preds: &[Option<&Prediction>], floor_db: f64) -> Opt
 }
 
 /// Median of a list (NaN when empty).
-pub fn median(mut v: Vec<f64>) -> f64 {
+pub(crate) fn median(mut v: Vec<f64>) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -194,7 +194,7 @@ pub fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Root mean square of a list (NaN when empty).
-pub fn rms(v: &[f64]) -> f64 {
+pub(crate) fn rms(v: &[f64]) -> f64 {
     if v.is_empty() {
         return f64::NAN;
     }
@@ -205,9 +205,9 @@ pub fn rms(v: &[f64]) -> f64 {
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct ErrorStats {
     /// Points.
-    pub n: usize,
+    pub(crate) n: usize,
     /// Median of predicted − measured, dB (negative: under-predicted).
-    pub median_db: f64,
+    pub(crate) median_db: f64,
     /// Median of |predicted − measured|, dB.
     pub median_abs_db: f64,
     /// RMS of predicted − measured, dB.
@@ -215,7 +215,7 @@ pub struct ErrorStats {
 }
 
 /// The statistics of the errors `errs`.
-pub fn stats(errs: &[f64]) -> ErrorStats {
+pub(crate) fn stats(errs: &[f64]) -> ErrorStats {
     ErrorStats {
         n: errs.len(),
         median_db: median(errs.to_vec()),
@@ -226,19 +226,19 @@ pub fn stats(errs: &[f64]) -> ErrorStats {
 
 /// The key of a report group: set, component, band, level.
 #[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize)]
-pub struct GroupKey {
+pub(crate) struct GroupKey {
     /// Curve set index.
-    pub set: usize,
+    pub(crate) set: usize,
     /// Component name.
-    pub component: &'static str,
+    pub(crate) component: &'static str,
     /// Band index into [`BANDS`].
-    pub band: usize,
+    pub(crate) band: usize,
     /// Level label ("" for the band over all levels).
-    pub level: String,
+    pub(crate) level: String,
 }
 
 /// Per group (component, band, level) errors of `preds` over `targets` selected by `keep`.
-pub fn group_stats(
+pub(crate) fn group_stats(
     targets: &[Target],
     excs: &[Excitation],
     preds: &[Option<&Prediction>],
@@ -268,22 +268,22 @@ pub fn group_stats(
 #[derive(Clone, Debug, Serialize)]
 pub struct SlopeTest {
     /// Curve set index.
-    pub set: usize,
+    pub(crate) set: usize,
     /// Component.
     pub component: &'static str,
     /// Band index into [`BANDS`].
     pub band: usize,
     /// Levels used.
-    pub levels: usize,
+    pub(crate) levels: usize,
     /// Median measured − predicted over levels, dB (positive: the model is too low).
-    pub gap_db: f64,
+    pub(crate) gap_db: f64,
     /// Slope of the unexplained part (measured minus predicted, as power, in dB re the
     /// fundamental) against the drive level 20·log10(V), dB per dB.
     pub excess_slope_db_per_db: f64,
     /// Mean unexplained level, dB re the fundamental / voice tone (the plateau).
     pub excess_level_db: f64,
     /// Slope of the measured component itself, dB per dB.
-    pub measured_slope_db_per_db: f64,
+    pub(crate) measured_slope_db_per_db: f64,
     /// The verdict: outside the lumped model.
     pub outside: bool,
 }
@@ -306,12 +306,12 @@ fn slope(xy: &[(f64, f64)]) -> f64 {
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct SlopeLimits {
     /// The model must be too low by at least this (median over levels), dB.
-    pub min_gap_db: f64,
+    pub(crate) min_gap_db: f64,
     /// A residual growing slower than this with drive is not a nonlinearity of the
     /// lumped model (whose n-th order components grow n − 1 dB per dB), dB per dB.
-    pub max_slope_db_per_db: f64,
+    pub(crate) max_slope_db_per_db: f64,
     /// Levels needed.
-    pub min_levels: usize,
+    pub(crate) min_levels: usize,
 }
 
 impl Default for SlopeLimits {
@@ -325,7 +325,7 @@ impl Default for SlopeLimits {
 }
 
 /// The slope test per set, component and band (all targets, train and held out).
-pub fn slope_tests(
+pub(crate) fn slope_tests(
     sets: &[CurveSet],
     targets: &[Target],
     excs: &[Excitation],

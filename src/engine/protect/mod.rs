@@ -29,9 +29,9 @@
 //! [`Protector::latency_samples`]. The work comes in bursts: each knot runs the predictor over
 //! `2H` samples one to [`MAX_TRIALS`] times, on the sample the knot goes out.
 
-pub mod oracle;
-pub mod predictor;
-pub mod thermal;
+pub(crate) mod oracle;
+pub(crate) mod predictor;
+pub(crate) mod thermal;
 
 pub use predictor::{ModelPredictor, Predictor, SecondOrderPredictor};
 
@@ -40,13 +40,13 @@ use crate::model::{Effect, Speaker, Strengths};
 use std::f64::consts::PI;
 
 /// Most predictor runs per knot.
-pub const MAX_TRIALS: usize = 4;
+pub(crate) const MAX_TRIALS: usize = 4;
 
 /// Time constant with which the thermal gain moves toward what holds the coil (ms).
-pub const THERMAL_ATTACK_MS: f64 = 200.0;
+pub(crate) const THERMAL_ATTACK_MS: f64 = 200.0;
 
 /// Crossfade of [`Protector::set_enabled`] (ms).
-pub const BYPASS_FADE_MS: f64 = 20.0;
+pub(crate) const BYPASS_FADE_MS: f64 = 20.0;
 
 /// Longest look-ahead (ms).
 pub const MAX_LOOKAHEAD_MS: f64 = 200.0;
@@ -88,7 +88,7 @@ pub struct ProtectError {
     /// The setting (`x`, `dT`, `lookahead`, `release`, `margin`, or the text's item).
     pub field: String,
     /// What is wrong.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 fn bad(field: &str, reason: impl Into<String>) -> ProtectError {
@@ -314,7 +314,7 @@ pub fn hop_samples(lookahead_ms: f64, sample_rate_hz: f64) -> usize {
 /// How far past the next knot a run checks the held gain (host samples): one knot spacing,
 /// which is what lets the next knot's decision find a gain that holds (half of it let Driver
 /// B pass its limit by 3 % on music-like bursts; docs/protection.md).
-pub fn verify_samples(hop: usize) -> usize {
+pub(crate) fn verify_samples(hop: usize) -> usize {
     hop
 }
 
@@ -326,7 +326,7 @@ fn ramp(t: f64) -> f64 {
 
 impl<P: Predictor> Protector<P> {
     /// The stage around any predictor (`settings` clamped). Allocates.
-    pub fn with_predictor(
+    pub(crate) fn with_predictor(
         predictor: P,
         sample_rate_hz: f64,
         settings: &ProtectSettings,

@@ -22,7 +22,7 @@ const BISECTION_STEPS: usize = 10;
 
 /// The oracle's gain (0 … 1) of every sample of `drive` (V), see the module docs.
 /// `hop` is rounded up to an even number (the predictor's stride).
-pub fn oracle_gains<P: Predictor>(
+pub(crate) fn oracle_gains<P: Predictor>(
     predictor: &P,
     drive: &[f32],
     hop: usize,

@@ -56,7 +56,7 @@ pub trait Predictor {
 /// only stay bounded for the excursion to be right; ρ is the bound over the whole curve
 /// range and beyond, with a hot coil. Driver B needs 2.76 at 48 kHz: with the engine's bound
 /// its stride would cost two steps (docs/protection.md).
-pub const STRIDE_MAX_H_RHO: f64 = 2.78;
+pub(crate) const STRIDE_MAX_H_RHO: f64 = 2.78;
 
 /// The speaker's own nonlinear model. See the module docs.
 #[derive(Clone)]
@@ -113,7 +113,11 @@ unsafe fn rk4_fused(
 impl ModelPredictor {
     /// The model of a validated `speaker` played with `strengths`, at `sample_rate_hz`.
     /// Allocates.
-    pub fn new(speaker: &Speaker, strengths: Strengths, sample_rate_hz: f64) -> ModelPredictor {
+    pub(crate) fn new(
+        speaker: &Speaker,
+        strengths: Strengths,
+        sample_rate_hz: f64,
+    ) -> ModelPredictor {
         let plant = Plant::new(speaker);
         let all_on = Controls::cook(&plant, [1.0; EFFECT_COUNT], 0.0);
         let range = speaker.bl.range_m();
@@ -137,11 +141,6 @@ impl ModelPredictor {
             substeps2,
             fused: Avx2Fma::detect(),
         }
-    }
-
-    /// Internal steps per host sample.
-    pub fn substeps(&self) -> usize {
-        self.substeps
     }
 
     fn recook(&mut self) {
@@ -245,7 +244,7 @@ const LINEAR_SUBSTEPS: usize = 1;
 
 impl SecondOrderPredictor {
     /// The small-signal predictor of a validated `speaker` at `sample_rate_hz`.
-    pub fn new(speaker: &Speaker, sample_rate_hz: f64) -> SecondOrderPredictor {
+    pub(crate) fn new(speaker: &Speaker, sample_rate_hz: f64) -> SecondOrderPredictor {
         let bl = speaker.bl.value(speaker.coil_shift_m);
         let box_k = match &speaker.enclosure {
             Enclosure::Sealed(chamber) => {

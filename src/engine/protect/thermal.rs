@@ -16,20 +16,20 @@
 //! Real-time contract: [`ThermalPlanner::knot`] never allocates, locks or panics.
 
 /// How far ahead the coil's rise is kept within its target (s).
-pub const THERMAL_HORIZON_S: f64 = 10.0;
+pub(crate) const THERMAL_HORIZON_S: f64 = 10.0;
 
 /// Over how long the coil's power per unit gain² is averaged (s).
-pub const POWER_AVERAGE_S: f64 = 1.0;
+pub(crate) const POWER_AVERAGE_S: f64 = 1.0;
 
 /// Step of the horizon's grid (s).
 const GRID_S: f64 = 0.05;
 
 /// The two-node network's constants: 1/R_tv (W/K), 1/C_tv (K/J), 1/R_tm (W/K), 1/C_tm (K/J).
-pub type Network = [f64; 4];
+pub(crate) type Network = [f64; 4];
 
 /// See the module docs.
 #[derive(Clone, Debug)]
-pub struct ThermalPlanner {
+pub(crate) struct ThermalPlanner {
     net: Network,
     /// The network's exact step over [`GRID_S`]: (ΔT_v, ΔT_m) from each unit start, and the
     /// coil's rise from rest under 1 W at each grid instant up to the horizon.
@@ -69,7 +69,7 @@ fn advance(net: &Network, t: [f64; 2], power_w: f64, dt_s: f64) -> [f64; 2] {
 
 impl ThermalPlanner {
     /// A planner for `net` deciding every `knot_s` seconds. Allocates.
-    pub fn new(net: Network, knot_s: f64) -> ThermalPlanner {
+    pub(crate) fn new(net: Network, knot_s: f64) -> ThermalPlanner {
         let phi = [
             advance(&net, [1.0, 0.0], 0.0, GRID_S),
             advance(&net, [0.0, 1.0], 0.0, GRID_S),
@@ -97,28 +97,23 @@ impl ThermalPlanner {
     }
 
     /// Per-knot factors with which the gain falls and rises (0 … 1).
-    pub fn set_factors(&mut self, attack: f64, release: f64) {
+    pub(crate) fn set_factors(&mut self, attack: f64, release: f64) {
         self.attack = attack;
         self.release = release;
     }
 
     /// Back to rest.
-    pub fn reset(&mut self) {
+    pub(crate) fn reset(&mut self) {
         self.power_w = 0.0;
         self.gain_sq = 0.0;
         self.last = (0.0, 0.0);
         self.gain = 1.0;
     }
 
-    /// The thermal gain now (0 … 1).
-    pub fn gain(&self) -> f64 {
-        self.gain
-    }
-
     /// At a knot: the predicted coil and magnet rises now (K), the mean square gain of the
     /// knot spacing that led here, and the target rise (K). Returns the thermal gain. Never
     /// allocates.
-    pub fn knot(&mut self, t_v: f64, t_m: f64, gain_sq: f64, target_k: f64) -> f64 {
+    pub(crate) fn knot(&mut self, t_v: f64, t_m: f64, gain_sq: f64, target_k: f64) -> f64 {
         let [g_tv, inv_ctv, ..] = self.net;
         let (v0, m0) = self.last;
         self.last = (t_v, t_m);
