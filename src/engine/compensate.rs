@@ -37,9 +37,12 @@
 //! input is silence; a non-finite internal result resets the compensator and passes the
 //! uncompensated drive; the latency is [`Compensator::latency_samples`].
 
+use super::cpu::Avx2Fma;
 use super::doppler::DOPPLER_GUARD_M;
-use super::dynamics::{derivative_lanes, idx, Controls, LaneConsts, Plant, State, N_STATE};
-use super::integrator::rk4_lanes;
+use super::dynamics::{
+    current_rate_per_volt, derivative_lanes, idx, Controls, LaneConsts, Plant, State, N_STATE,
+};
+use super::integrator::rk4_lanes_from;
 use super::processor::{EngineError, ProcessorConfig};
 use super::smoothing::Smoother;
 use super::stability;
@@ -211,6 +214,9 @@ pub struct Compensator {
     /// Reference state and the drive it was last fed (V).
     z_ref: State,
     u_ref: f64,
+    /// The reference's rates at `z_ref` and the voltage they were taken at (V): the next
+    /// step's first stage when it starts at that voltage (`None` after the controls moved).
+    k_ref: Option<(f64, State)>,
     /// The reference's trajectory (x, v, a) of the last internal instants, newest at
     /// `traj_pos`: the inverse reads it `delay` host samples back, time-warped for Doppler.
     traj: Vec<[f64; 3]>,
@@ -250,6 +256,9 @@ pub struct Compensator {
     mix: Smoother,
     /// Whether a strength is ramping (the controls are cooked anew each sample until none is).
     controls_moving: bool,
+    /// `Some` when this CPU has AVX2 and FMA: the compensator then runs the fused build, as
+    /// the engine does (the same operations, every multiply-add rounded once).
+    fused: Option<Avx2Fma>,
 }
 
 impl Compensator {
@@ -298,6 +307,7 @@ impl Compensator {
             h_s: 1.0 / (substeps as f64 * fs),
             z_ref: [0.0; N_STATE],
             u_ref: 0.0,
+            k_ref: None,
             traj: vec![[0.0; 3]; substeps * (delay + warp + 4)],
             traj_pos: 0,
             dx: 0.0,
@@ -321,6 +331,7 @@ impl Compensator {
             unreached: false,
             mix: Smoother::new(1.0, ramp),
             controls_moving: false,
+            fused: Avx2Fma::detect(),
         };
         c.recook();
         c.reset();
@@ -438,10 +449,11 @@ impl Compensator {
         self.recook();
         self.z_ref = [0.0; N_STATE];
         self.u_ref = 0.0;
+        self.k_ref = None;
         self.shadow = [0.0; N_STATE];
-        self.shadow_rate = self.rates(&self.shadow, 0.0).0;
+        self.shadow_rate = self.rates::<false>(&self.shadow, 0.0).0;
         let shadow = self.shadow;
-        let rest = self.instant_at(&shadow, 0.0).0;
+        let rest = self.instant_at::<false>(&shadow, 0.0).0;
         self.last = [rest; 2];
         self.pending = rest;
         self.pending_before_a = 0.0;
@@ -456,8 +468,31 @@ impl Compensator {
     /// Compensates a block of drive (V): `out[k]` is the compensated drive
     /// `latency_samples()` samples earlier. Never allocates, locks or panics.
     pub fn process(&mut self, input: &[f32], out: &mut [f32]) {
+        #[cfg(target_arch = "x86_64")]
+        if let Some(cpu) = self.fused {
+            // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
+            unsafe { self.process_avx2_fma(cpu, input, out) };
+            return;
+        }
+        self.process_samples::<false>(input, out);
+    }
+
+    /// [`Compensator::process_samples`] compiled for AVX2 and FMA (see the engine's
+    /// `Processor::process_avx2_fma`).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA, which the [`Avx2Fma`] value proves.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    unsafe fn process_avx2_fma(&mut self, _cpu: Avx2Fma, input: &[f32], out: &mut [f32]) {
+        self.process_samples::<true>(input, out);
+    }
+
+    /// The per-sample loop; inlined, with the whole inverse, into both builds.
+    #[inline(always)]
+    fn process_samples<const FUSED: bool>(&mut self, input: &[f32], out: &mut [f32]) {
         for (u, o) in input.iter().zip(out.iter_mut()) {
-            *o = self.tick(*u) as f32;
+            *o = self.tick::<FUSED>(*u) as f32;
         }
     }
 
@@ -474,30 +509,32 @@ impl Compensator {
         self.reference = Controls::cook(&self.plant, reference, 0.0);
         self.kc_full = LaneConsts::cook(&self.plant, &self.full);
         self.kc_reference = LaneConsts::cook(&self.plant, &self.reference);
+        self.k_ref = None;
         let doppler = full[Effect::Doppler.index()] - reference[Effect::Doppler.index()];
         self.warp_samples_per_m = doppler / (self.h_s * self.substeps as f64) / SPEED_OF_SOUND_M_S;
     }
 
     /// The speaker's state rates at `z` under the voltage `u_v`.
     #[inline(always)]
-    fn rates(&self, z: &State, u_v: f64) -> (State, f64) {
-        derivative_lanes::<f64, false>(&self.plant, &self.full, &self.kc_full, z, u_v)
+    fn rates<const FUSED: bool>(&self, z: &State, u_v: f64) -> (State, f64) {
+        derivative_lanes::<f64, FUSED>(&self.plant, &self.full, &self.kc_full, z, u_v)
     }
 
     /// The electrical equation's terms at `z` (current set), and the state's rates at 0 V.
     #[inline(always)]
-    fn instant_at(&self, z: &State, current_a: f64) -> (Instant, State) {
-        let rates = self.rates(z, 0.0).0;
-        let d1 = self.rates(z, 1.0).0[idx::I];
+    fn instant_at<const FUSED: bool>(&self, z: &State, current_a: f64) -> (Instant, State) {
+        let rates = self.rates::<FUSED>(z, 0.0).0;
+        let (p, c, kc) = (&self.plant, &self.full, &self.kc_full);
         let instant = Instant {
             current_a,
             di_at_0v: rates[idx::I],
-            di_per_volt: d1 - rates[idx::I],
+            di_per_volt: current_rate_per_volt::<f64, FUSED>(p, c, kc, z),
         };
         (instant, rates)
     }
 
-    fn tick(&mut self, u_in: f32) -> f64 {
+    #[inline(always)]
+    fn tick<const FUSED: bool>(&mut self, u_in: f32) -> f64 {
         if self.controls_moving {
             for s in self.comp.iter_mut().chain(self.speaker.iter_mut()) {
                 s.next_value();
@@ -523,10 +560,11 @@ impl Compensator {
         let m = self.substeps as f64;
         let mut compensated = 0.0;
         for k in 1..=self.substeps {
-            let at = |f: f64| from + (u - from) * f;
+            // (The last instant exactly at `u`, where the next sample's first one starts.)
+            let at = |f: f64| if f == 1.0 { u } else { from + (u - from) * f };
             let kf = k as f64;
-            self.advance_reference(at((kf - 1.0) / m), at((kf - 0.5) / m), at(kf / m));
-            self.invert();
+            self.advance_reference::<FUSED>(at((kf - 1.0) / m), at((kf - 0.5) / m), at(kf / m));
+            self.invert::<FUSED>();
             if k == 1 {
                 // The voltage of the previous host instant: its current's central difference.
                 let di_dt = (self.last[1].current_a - self.pending_before_a) / (2.0 * self.h_s);
@@ -581,11 +619,18 @@ impl Compensator {
 
     /// One internal step of the reference on the undelayed drive; its (x, v, a) go into the
     /// trajectory ring.
-    fn advance_reference(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
+    #[inline(always)]
+    fn advance_reference<const FUSED: bool>(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
         let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
         let h = self.h_s;
-        self.z_ref = rk4_lanes::<f64, false>(p, c, kc, &self.z_ref, u_start, u_mid, u_end, h).0;
-        let a = derivative_lanes::<f64, false>(p, c, kc, &self.z_ref, u_end).0[idx::V];
+        let k1 = match self.k_ref {
+            Some((u, k)) if u.to_bits() == u_start.to_bits() => k,
+            _ => derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_start).0,
+        };
+        self.z_ref = rk4_lanes_from::<f64, FUSED>(p, c, kc, &self.z_ref, &k1, u_mid, u_end, h);
+        let k_end = derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_end).0;
+        self.k_ref = Some((u_end, k_end));
+        let a = k_end[idx::V];
         self.traj_pos = (self.traj_pos + 1) % self.traj.len();
         self.traj[self.traj_pos] = [self.z_ref[idx::X], self.z_ref[idx::V], a];
     }
@@ -655,7 +700,8 @@ impl Compensator {
 
     /// One internal instant of the inverse: the speaker's states along the desired motion,
     /// the current it needs, the terms of its electrical equation.
-    fn invert(&mut self) {
+    #[inline(always)]
+    fn invert<const FUSED: bool>(&mut self) {
         let h = self.h_s;
         let [x_d, v_d, a_d] = self.desired();
         // Heun along the desired motion: predict the states, solve the current, correct.
@@ -670,10 +716,10 @@ impl Compensator {
         z[idx::X] = x_d;
         z[idx::V] = v_d;
         let guess = 2.0 * self.last[1].current_a - self.last[0].current_a;
-        let (current, reached) = self.solve_current(&mut z, a_d, guess);
+        let (current, reached) = self.solve_current::<FUSED>(&mut z, a_d, guess);
         self.unreached |= !reached;
         z[idx::I] = current;
-        let (instant, rate) = self.instant_at(&z, current);
+        let (instant, rate) = self.instant_at::<FUSED>(&z, current);
         let (old, old_rate) = (&self.shadow[idx::I2..], &self.shadow_rate[idx::I2..]);
         for (n, zn) in z[idx::I2..active].iter_mut().enumerate() {
             *zn = old[n] + 0.5 * h * (old_rate[n] + rate[idx::I2 + n]);
@@ -689,17 +735,16 @@ impl Compensator {
     /// (s = |guess| or 1 A), the quadratic's root on the branch through 0 taken, and corrected
     /// once by Newton when Le(i) acts. Where the force asked for lies beyond the quadratic's
     /// vertex (flux modulation caps the force a coil far out can give), the vertex is taken.
-    fn solve_current(&self, z: &mut State, a_d: f64, guess: f64) -> (f64, bool) {
-        let accel = |z: &mut State, i: f64| {
-            z[idx::I] = i;
-            self.rates(z, 0.0).0[idx::V]
-        };
+    #[inline(always)]
+    fn solve_current<const FUSED: bool>(&self, z: &mut State, a_d: f64, guess: f64) -> (f64, bool) {
+        // (A method, not a closure: it must inline into the fused build.)
+        let accel = Self::accel::<FUSED>;
         let s = if guess.is_finite() {
             guess.abs().clamp(1.0, CURRENT_CAP_A)
         } else {
             1.0
         };
-        let (a_minus, a_0, a_plus) = (accel(z, -s), accel(z, 0.0), accel(z, s));
+        let (a_minus, a_0, a_plus) = (accel(self, z, -s), accel(self, z, 0.0), accel(self, z, s));
         let b = (a_plus - a_minus) / (2.0 * s);
         let c = (a_plus + a_minus - 2.0 * a_0) / (2.0 * s * s);
         if !(b.is_finite() && c.is_finite() && b > 0.0) {
@@ -715,11 +760,18 @@ impl Compensator {
         if reached && self.current_law_acts() {
             let slope = b + 2.0 * c * i;
             if slope > 0.0 {
-                i += (a_d - accel(z, i)) / slope;
+                i += (a_d - accel(self, z, i)) / slope;
             }
         }
         let capped = i.clamp(-CURRENT_CAP_A, CURRENT_CAP_A);
         (capped, reached && capped == i)
+    }
+
+    /// The speaker's dv/dt (m/s²) at `z` with the current set to `i` (A), at 0 V.
+    #[inline(always)]
+    fn accel<const FUSED: bool>(&self, z: &mut State, i: f64) -> f64 {
+        z[idx::I] = i;
+        self.rates::<FUSED>(z, 0.0).0[idx::V]
     }
 
     /// Whether the current law Le(i) is part of the speaker's model as played.
@@ -734,5 +786,53 @@ impl super::stage::DriveStage for Compensator {
     }
     fn process(&mut self, input: &[f32], out: &mut [f32]) {
         Compensator::process(self, input, out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The fused build (AVX2 + FMA, one rounding per multiply-add) computes the same inverse
+    /// as the portable one: the drives agree to rounding through a control ramp, and the
+    /// internal states differ in their last bits (else the fused build did not run).
+    #[test]
+    fn fused_and_portable_builds_agree_to_rounding() {
+        if Avx2Fma::detect().is_none() {
+            return; // nothing to compare on this CPU
+        }
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-a.toml");
+        let speaker = Speaker::from_preset_file(&path).unwrap();
+        let fs = 48_000.0;
+        let input: Vec<f32> = (0..6_000)
+            .map(|n| {
+                let t = n as f64 / fs;
+                (12.0 * (2.0 * std::f64::consts::PI * 70.0 * t).sin()
+                    + 3.0 * (2.0 * std::f64::consts::PI * 1_900.0 * t).sin()) as f32
+            })
+            .collect();
+        let run = |fused: bool| {
+            let config = ProcessorConfig::new(fs);
+            let settings = CompensateSettings::default();
+            let mut c = Compensator::new(&speaker, Strengths::all(), &config, &settings).unwrap();
+            c.fused = if fused { Avx2Fma::detect() } else { None };
+            let mut out = vec![0.0f32; input.len()];
+            c.process(&input[..2_000], &mut out[..2_000]);
+            c.set_strength(Effect::Kms, 0.4); // a control ramp inside the run
+            c.process(&input[2_000..], &mut out[2_000..]);
+            (out, c.shadow, c.z_ref)
+        };
+        let (fused, portable) = (run(true), run(false));
+        let peak = portable.0.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let worst = fused
+            .0
+            .iter()
+            .zip(&portable.0)
+            .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(peak > 10.0 && worst <= 1e-5 * peak, "{worst:e} of {peak:e}");
+        assert!(
+            fused.1 != portable.1 || fused.2 != portable.2,
+            "the fused build gave the portable bits"
+        );
     }
 }

@@ -459,6 +459,40 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     (dz, q_dot)
 }
 
+/// Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) and their slopes at `x` in one
+/// table look-up; the rest values and zero slopes when no curve effect is on.
+#[inline(always)]
+fn curves_at<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    x: L,
+) -> ([L; CURVE_COLUMNS], [L; CURVE_COLUMNS]) {
+    if c.curves_on {
+        L::curves::<CURVE_COLUMNS, FUSED>(&plant.lut, x)
+    } else {
+        (
+            plant.rest_curves.map(L::splat),
+            [L::splat(0.0); CURVE_COLUMNS],
+        )
+    }
+}
+
+/// How di/dt (A/s) of [`derivative_lanes`] rises per volt of drive (A/(s·V)) at the state `z`:
+/// the electrical equation is affine in the voltage, with the slope 1/(Le(x)·g_inc(i)) (the
+/// incremental inductance). The compensator's inverse of the electrical equation uses it.
+#[inline(always)]
+pub(crate) fn current_rate_per_volt<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kc: &LaneConsts<L>,
+    z: &[L; N_STATE],
+) -> L {
+    let (cv, cd) = curves_at::<L, FUSED>(plant, c, z[idx::X]);
+    let (le, _) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], kc.le);
+    let law = current_law::<L>(plant, c, kc, z[idx::I]);
+    kc.one / (le * law.g_inc)
+}
+
 /// Force factor Bl(x) (T·m) at the coil position `x + shift`, blended with its strength: from
 /// the shared table `cv` when the coil is not shifted, else from its own table.
 #[inline(always)]

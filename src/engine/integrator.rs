@@ -77,9 +77,51 @@ fn rk4_first<L: Lane, const FUSED: bool, const N: usize>(
     u_end: L,
     h_s: f64,
 ) -> ([L; N_STATE], L) {
+    let (k1, q_dot) = derivative_lanes::<L, FUSED>(plant, controls, kc, z, u_start);
+    (
+        rk4_from::<L, FUSED, N>(plant, controls, kc, z, &k1, u_mid, u_end, h_s),
+        q_dot,
+    )
+}
+
+/// [`rk4_lanes`] with its first stage `k1` (the state's rates at `z` and the step's first
+/// voltage) already known: a caller that has just evaluated them (first same as last) saves
+/// one evaluation and gets the same bits.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn rk4_lanes_from<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    controls: &Controls,
+    kc: &LaneConsts<L>,
+    z: &[L; N_STATE],
+    k1: &[L; N_STATE],
+    u_mid: L,
+    u_end: L,
+    h_s: f64,
+) -> [L; N_STATE] {
     let (p, c) = (plant, controls);
-    let (k1, q_dot) = derivative_lanes::<L, FUSED>(p, c, kc, z, u_start);
-    let z2 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k1);
+    match plant.active_states {
+        0..=6 => rk4_from::<L, FUSED, 6>(p, c, kc, z, k1, u_mid, u_end, h_s),
+        7 | 8 => rk4_from::<L, FUSED, 8>(p, c, kc, z, k1, u_mid, u_end, h_s),
+        _ => rk4_from::<L, FUSED, N_STATE>(p, c, kc, z, k1, u_mid, u_end, h_s),
+    }
+}
+
+/// Stages 2–4 and the update of RK4 over the first `N` state variables.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn rk4_from<L: Lane, const FUSED: bool, const N: usize>(
+    plant: &Plant,
+    controls: &Controls,
+    kc: &LaneConsts<L>,
+    z: &[L; N_STATE],
+    k1: &[L; N_STATE],
+    u_mid: L,
+    u_end: L,
+    h_s: f64,
+) -> [L; N_STATE] {
+    let (p, c) = (plant, controls);
+    let z2 = axpy::<L, FUSED, N>(z, 0.5 * h_s, k1);
     let (k2, _) = derivative_lanes::<L, FUSED>(p, c, kc, &z2, u_mid);
     let z3 = axpy::<L, FUSED, N>(z, 0.5 * h_s, &k2);
     let (k3, _) = derivative_lanes::<L, FUSED>(p, c, kc, &z3, u_mid);
@@ -91,5 +133,5 @@ fn rk4_first<L: Lane, const FUSED: bool, const N: usize>(
         let sum = L::mul_add::<FUSED>(L::splat(2.0), k2[n] + k3[n], k1[n] + k4[n]);
         out[n] = L::mul_add::<FUSED>(w, sum, z[n]);
     }
-    (out, q_dot)
+    out
 }
