@@ -40,7 +40,8 @@
 use super::cpu::Avx2Fma;
 use super::doppler::DOPPLER_GUARD_M;
 use super::dynamics::{
-    current_rate_per_volt, derivative_lanes, idx, Controls, LaneConsts, Plant, State, N_STATE,
+    accel_per_current, current_rate_per_volt, derivative_lanes, idx, Controls, LaneConsts, Plant,
+    State, N_STATE,
 };
 use super::integrator::rk4_lanes_from;
 use super::processor::{EngineError, ProcessorConfig};
@@ -744,9 +745,17 @@ impl Compensator {
         } else {
             1.0
         };
-        let (a_minus, a_0, a_plus) = (accel(self, z, -s), accel(self, z, 0.0), accel(self, z, s));
-        let b = (a_plus - a_minus) / (2.0 * s);
-        let c = (a_plus + a_minus - 2.0 * a_0) / (2.0 * s * s);
+        let law = self.current_law_acts();
+        let a_0 = accel(self, z, 0.0);
+        let (b, c) = if law {
+            // Le(i) makes dv/dt more than quadratic: the quadratic through −s, 0, s.
+            let (a_minus, a_plus) = (accel(self, z, -s), accel(self, z, s));
+            let b = (a_plus - a_minus) / (2.0 * s);
+            (b, (a_plus + a_minus - 2.0 * a_0) / (2.0 * s * s))
+        } else {
+            // An exact quadratic: its coefficients from the motor force's own terms.
+            accel_per_current::<f64, FUSED>(&self.plant, &self.full, &self.kc_full, z)
+        };
         if !(b.is_finite() && c.is_finite() && b > 0.0) {
             return (0.0, true);
         }
@@ -757,7 +766,7 @@ impl Compensator {
         } else {
             (-b / (2.0 * c), false)
         };
-        if reached && self.current_law_acts() {
+        if reached && law {
             let slope = b + 2.0 * c * i;
             if slope > 0.0 {
                 i += (a_d - accel(self, z, i)) / slope;
@@ -834,5 +843,44 @@ mod tests {
             fused.1 != portable.1 || fused.2 != portable.2,
             "the fused build gave the portable bits"
         );
+    }
+
+    /// Without Le(i) the mechanical equation is exactly quadratic in the current: the
+    /// coefficients of `accel_per_current` (read from the curves) predict the engine's own
+    /// dv/dt at currents it was not given, off centre where Bl(x), bf(x) and Le'(x) all act.
+    /// A wrong sign or factor in `b` or `c` (e.g. the ½ of the reluctance force) fails it.
+    #[test]
+    fn analytic_current_quadratic_matches_the_sampled_one() {
+        for preset in ["driver-a", "driver-b", "tweeter"] {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("presets/{preset}.toml"));
+            let speaker = Speaker::from_preset_file(&path).unwrap();
+            let config = ProcessorConfig::new(48_000.0);
+            let settings = CompensateSettings::default();
+            let c = Compensator::new(&speaker, Strengths::all(), &config, &settings).unwrap();
+            assert!(!c.current_law_acts(), "{preset}: the test needs Le(i) off");
+            for x_mm in [-3.5, 0.0, 2.0, 4.5] {
+                let mut z = c.z_ref;
+                z[idx::X] = x_mm * 1e-3;
+                z[idx::V] = 0.2;
+                z[idx::I2] = 0.5;
+                let (b, q) = accel_per_current::<f64, false>(&c.plant, &c.full, &c.kc_full, &z);
+                let a0 = c.accel::<false>(&mut z, 0.0);
+                for i in [-6.0, 1.5, 8.0] {
+                    let predicted = a0 + b * i + q * i * i;
+                    let engine = c.accel::<false>(&mut z, i);
+                    let scale = (b * i).abs() + (q * i * i).abs();
+                    assert!(
+                        (predicted - engine).abs() <= 1e-9 * scale,
+                        "{preset} x={x_mm} mm i={i} A: {predicted} vs {engine}"
+                    );
+                }
+                if x_mm != 0.0 && preset != "tweeter" {
+                    // off centre the woofers' quadratic term is there (bf, Le'): the test sees
+                    // it (the tweeter preset has neither)
+                    assert!(q.abs() * 36.0 > 1e-4 * (b * 6.0).abs(), "{preset}: c = {q}");
+                }
+            }
+        }
     }
 }

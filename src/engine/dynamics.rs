@@ -493,6 +493,27 @@ pub(crate) fn current_rate_per_volt<L: Lane, const FUSED: bool>(
     kc.one / (le * law.g_inc)
 }
 
+/// dv/dt of [`derivative_lanes`] as a function of the current alone, the other states held:
+/// without the current law Le(i) (`g = 1`) the motor force `(Bl + bf·i)·i + s·½·i²·Le'(x)`
+/// (plus terms free of i) makes it the quadratic `a(0) + b·i + c·i²`. Returns
+/// `(b, c)` in (m/s²)/A and (m/s²)/A²: `b = Bl(x)/Mms`, `c = (bf(x) + s·½·Le'(x))/Mms`, the
+/// same terms as [`motor_force`]. Meaningless while Le(i) acts (the caller checks). The
+/// compensator solves the current from it.
+#[inline(always)]
+pub(crate) fn accel_per_current<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kc: &LaneConsts<L>,
+    z: &[L; N_STATE],
+) -> (L, L) {
+    let x = z[idx::X];
+    let (cv, cd) = curves_at::<L, FUSED>(plant, c, x);
+    let bl = force_factor::<L, FUSED>(plant, c, kc, x, &cv);
+    let bf = kc.s_bf * cv[col::BF];
+    let quadratic = L::mul_add::<FUSED>(kc.s_reluctance * kc.half, cd[col::LE], bf);
+    (bl * kc.inv_mms, quadratic * kc.inv_mms)
+}
+
 /// Force factor Bl(x) (T·m) at the coil position `x + shift`, blended with its strength: from
 /// the shared table `cv` when the coil is not shifted, else from its own table.
 #[inline(always)]
