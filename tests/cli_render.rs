@@ -154,6 +154,30 @@ fn errors_name_the_file_and_the_field() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--stimulus"));
 }
 
+/// A bundle longer than a RIFF length can count (4 GiB: 179 s of six channels at 1 MHz) is
+/// refused before anything is rendered, naming `--seconds` and the limit; one signal
+/// (`--wav-only`, a quarter of the bytes) is the way out it names.
+#[test]
+fn a_render_beyond_the_wav_limit_is_refused_up_front() {
+    let d = out_dir("render_riff_limit");
+    let out = d.join("long.toml");
+    let args = ["--stimulus", "sine 70Hz 1V", "--seconds", "200"];
+    let mut long = args.to_vec();
+    long.extend_from_slice(&["--sample-rate", "1000000"]);
+    let o = render("presets/driver-a.toml", &long, &out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        err.contains("--seconds") && err.contains("6-channel") && err.contains("--wav-only"),
+        "{err}"
+    );
+    // The writer's own refusal, had the render run into it, names neither option.
+    assert!(
+        std::fs::read_dir(&d).unwrap().next().is_none(),
+        "nothing written"
+    );
+}
+
 #[test]
 fn coil_shift_on_the_command_line_changes_the_dc_displacement() {
     // Driver A's rest position is 2 mm inside the Bl maximum; shifting the coil +2 mm

@@ -236,6 +236,25 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
     // Offline: give up after a bounded number of divergence resets and say so (exit status).
     p.set_divergence_limit(Some(voicecoil::engine::divergence::OFFLINE_RESET_LIMIT));
     let factor = p.oversampling_factor();
+    // Refused before the render, not when the WAV reaches the most RIFF can count.
+    let (frames, from) = match &wav {
+        Some(r) => (r.frames(), "--input"),
+        None => ((a.seconds * f64::from(rate)).round() as u64, "--seconds"),
+    };
+    let channels = if a.wav_only {
+        1
+    } else {
+        FRAME_QUANTITIES.len() as u16
+    };
+    let max = voicecoil::measurement::max_float_wav_frames(channels);
+    if frames > max {
+        return Err(format!(
+            "{from}: {frames} samples at {rate} Hz do not fit a {channels}-channel float WAV \
+             (at most {max}, {:.0} s, the 4 GiB a RIFF file can count): render less, at a \
+             lower rate, or only one signal (--wav-only)",
+            max as f64 / f64::from(rate)
+        ));
+    }
     let (mut drive, what) = match (stimulus, wav) {
         (Some(stimulus), _) => {
             let total = (a.seconds * rate as f64).round() as usize;
@@ -356,13 +375,13 @@ pub fn run(a: &RenderArgs) -> Result<(), String> {
             &FRAME_QUANTITIES,
         )
         .map_err(|e| e.to_string())?;
+        let mut block = Vec::new();
         render_stream(&mut p, source, |p, frames: &[Frame]| {
             diverged(p, &mut done, frames.len(), rate)?;
             summary.observe(frames);
-            frames
-                .iter()
-                .try_for_each(|f| w.push(&frame_values(f)))
-                .map_err(|e| e.to_string())
+            block.clear();
+            block.extend(frames.iter().flat_map(frame_values));
+            w.push_frames(&block).map_err(|e| e.to_string())
         })?;
         let on: Vec<&str> = strengths.enabled().map(|e| e.key()).collect();
         let note = format!(

@@ -13,6 +13,7 @@ use crate::engine::{
     render_checked, EngineError, Output, Oversampling, Processor, ProcessorConfig,
 };
 use crate::model::{Speaker, Strengths};
+use crate::stimulus::Rotation;
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::f64::consts::PI;
@@ -44,46 +45,6 @@ pub struct DistortionComparison {
     pub points: Vec<Point>,
     /// Median of (predicted − measured) per level and component, dB, and the count.
     pub median_error_db: Vec<(String, String, f64, usize)>,
-}
-
-/// Samples between exact re-anchorings of [`Rotation`] (its rounding grows ~1e-16 per
-/// rotation: ≤ 1e-12 here, far below the f32 of a drive and the dB of a component).
-const PHASOR_ANCHOR: usize = 1024;
-
-/// `(sin ωn, cos ωn)` for n = 0, 1, 2, …: a rotating phasor, one complex product per sample
-/// instead of a sine and a cosine, re-anchored on the exact value every [`PHASOR_ANCHOR`]
-/// samples.
-struct Rotation {
-    w: f64,
-    step: (f64, f64),
-    now: (f64, f64),
-    n: usize,
-}
-
-impl Rotation {
-    fn new(w: f64) -> Self {
-        Self {
-            w,
-            step: w.sin_cos(),
-            now: (0.0, 1.0),
-            n: 0,
-        }
-    }
-}
-
-impl Iterator for Rotation {
-    type Item = (f64, f64);
-    #[inline]
-    fn next(&mut self) -> Option<(f64, f64)> {
-        if self.n % PHASOR_ANCHOR == 0 {
-            self.now = (self.w * self.n as f64).sin_cos();
-        }
-        let out = self.now;
-        let ((sin, cos), (ds, dc)) = (self.now, self.step);
-        self.now = (sin * dc + cos * ds, cos * dc - sin * ds);
-        self.n += 1;
-        Some(out)
-    }
 }
 
 /// Amplitude of the component at `f` (Hz) of `x` (rectangular window, one DFT bin), the
@@ -611,20 +572,6 @@ pub fn html_body(r: &DistortionComparison) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_rotation_is_the_sine_and_cosine_to_1e12() {
-        // 20 re-anchorings; a frequency with no short period. The direct sin(ω·n) has its own
-        // rounding of ω·n (~n·ω·1e-16, 3e-13 at the end): 1e-12 holds both.
-        let w = 2.0 * PI * 1234.567 / 48_000.0;
-        for (n, (sin, cos)) in Rotation::new(w).take(20_480).enumerate() {
-            let (s, c) = (w * n as f64).sin_cos();
-            assert!(
-                (sin - s).abs() < 1e-12 && (cos - c).abs() < 1e-12,
-                "sample {n}"
-            );
-        }
-    }
 
     #[test]
     fn the_rotating_phasor_equals_the_direct_dft_bin() {

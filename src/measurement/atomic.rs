@@ -99,6 +99,11 @@ impl Staged {
         })
     }
 
+    /// The temporary file (for a writer that must reopen what it wrote; flush first).
+    pub(crate) fn temp_path(&self) -> &Path {
+        self.out.get_ref().path()
+    }
+
     /// Flushes and syncs the temporary file (the step that meets a full disk).
     fn finish(self) -> Result<(NamedTempFile, PathBuf), AtomicWriteError> {
         let target = self.target;

@@ -97,6 +97,11 @@ impl DriveWavReader {
         self.reader.spec().sample_rate
     }
 
+    /// Frames in the file (samples per channel), from its header.
+    pub fn frames(&self) -> u64 {
+        u64::from(self.reader.duration())
+    }
+
     /// Channels in the file (mixed to mono).
     pub fn channels(&self) -> u16 {
         self.reader.spec().channels

@@ -9,6 +9,7 @@
 pub mod atomic;
 mod bundle;
 mod error;
+mod float_wav;
 mod frames;
 mod manifest;
 mod quantity;
@@ -19,6 +20,7 @@ mod wav;
 pub use bundle::{Bundle, Setup, SignalData};
 pub use error::FileError;
 pub use error::{BundleError, Problem, WavWriteError};
+pub use float_wav::max_float_wav_frames;
 pub use frames::{
     bundle_from_frames, frame_values, read_drive_wav, rendered_setup, DriveWavReader,
     FRAME_QUANTITIES,

@@ -8,54 +8,21 @@
 //! [`ListeningWavWriter`] writes a mono float WAV and peak-normalises it in place at the end.
 //! Neither holds more than its file buffers.
 
-use std::fs::{self, File, OpenOptions};
-use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::fs::OpenOptions;
+use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use hound::{SampleFormat, WavSpec, WavWriter};
-
+use super::atomic::{check_target, commit_all, AtomicWriteError, Staged};
 use super::bundle::{check_rate, check_setup};
 use super::error::{BundleError, Problem, WavWriteError};
+use super::float_wav::{FloatWavWriter, Refused};
 use super::manifest::{ManifestDoc, SetupDoc, SignalDoc};
 use super::wav::LISTENING_PEAK;
 use super::{Quantity, Setup, FORMAT};
 
-/// A file being written under a temporary name beside its destination; removed on drop
-/// unless [`Staged::commit`] renamed it into place.
-struct Staged {
-    temp: PathBuf,
-    target: PathBuf,
-    committed: bool,
-}
-
-impl Staged {
-    /// `.<name>.<pid>.tmp` in the folder of `target`.
-    fn beside(target: &Path) -> Staged {
-        let name = target
-            .file_name()
-            .map(|n| n.to_string_lossy().into_owned())
-            .unwrap_or_default();
-        let temp = target.with_file_name(format!(".{name}.{}.tmp", std::process::id()));
-        Staged {
-            temp,
-            target: target.to_path_buf(),
-            committed: false,
-        }
-    }
-
-    fn commit(&mut self) -> std::io::Result<()> {
-        fs::rename(&self.temp, &self.target)?;
-        self.committed = true;
-        Ok(())
-    }
-}
-
-impl Drop for Staged {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = fs::remove_file(&self.temp);
-        }
-    }
+/// A refused or failed file write as a bundle's problem.
+fn write(e: AtomicWriteError) -> Problem {
+    Problem::Write(e.reason)
 }
 
 /// The manifest of a bundle whose signals are the channels of one WAV, in order, SI units,
@@ -108,38 +75,6 @@ pub(super) fn wav_beside(manifest: &Path) -> Result<(String, PathBuf), Problem> 
     Ok((wav_name, wav_path))
 }
 
-/// Why [`prepare_destination`] refused a destination; the caller names the destination.
-#[derive(Debug, thiserror::Error)]
-enum DestinationError {
-    /// The destination is a folder (`DIR/`, or an existing directory).
-    #[error("is a directory; give a file name")]
-    IsDirectory,
-    /// The folder it is in could not be created.
-    #[error("{}: {source}", .folder.display())]
-    CreateFolder {
-        /// The folder.
-        folder: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
-    },
-}
-
-/// Refuses a destination that is a folder (`DIR/`, or an existing directory), and creates the
-/// folder it is in.
-fn prepare_destination(path: &Path) -> Result<(), DestinationError> {
-    let text = path.as_os_str().to_string_lossy();
-    if path.is_dir() || text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) {
-        return Err(DestinationError::IsDirectory);
-    }
-    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(|source| DestinationError::CreateFolder {
-            folder: parent.to_path_buf(),
-            source,
-        })?;
-    }
-    Ok(())
-}
-
 /// A bundle written frame by frame (see the module docs).
 pub struct BundleWriter {
     manifest: PathBuf,
@@ -148,8 +83,9 @@ pub struct BundleWriter {
     setup: Setup,
     quantities: Vec<Quantity>,
     wav_name: String,
-    wav: Staged,
-    writer: Option<WavWriter<BufWriter<File>>>,
+    wav_path: PathBuf,
+    /// `None` once [`BundleWriter::finish`] took it.
+    writer: Option<FloatWavWriter<Staged>>,
     frames: usize,
 }
 
@@ -187,17 +123,15 @@ impl BundleWriter {
         }
         let (wav_name, wav_path) =
             wav_beside(manifest).map_err(|p| fail("manifest".into(), manifest, p))?;
-        prepare_destination(manifest)
-            .map_err(|e| fail("manifest".into(), manifest, Problem::Write(e.to_string())))?;
-        let spec = WavSpec {
-            channels: u16::try_from(quantities.len()).unwrap_or(u16::MAX),
-            sample_rate: sample_rate_hz,
-            bits_per_sample: 32,
-            sample_format: SampleFormat::Float,
-        };
-        let wav = Staged::beside(&wav_path);
-        let writer = WavWriter::create(&wav.temp, spec)
-            .map_err(|e| fail("signal".into(), &wav_path, Problem::Write(e.to_string())))?;
+        check_target(manifest).map_err(|e| fail("manifest".into(), manifest, write(e)))?;
+        let channels = u16::try_from(quantities.len()).unwrap_or(u16::MAX);
+        let writer = Staged::create(&wav_path)
+            .map_err(write)
+            .and_then(|w| {
+                FloatWavWriter::new(w, channels, sample_rate_hz)
+                    .map_err(|e| Problem::Write(e.to_string()))
+            })
+            .map_err(|p| fail("signal".into(), &wav_path, p))?;
         Ok(BundleWriter {
             manifest: manifest.to_path_buf(),
             name: name.to_string(),
@@ -205,7 +139,7 @@ impl BundleWriter {
             setup,
             quantities: quantities.to_vec(),
             wav_name,
-            wav,
+            wav_path,
             writer: Some(writer),
             frames: 0,
         })
@@ -215,36 +149,59 @@ impl BundleWriter {
         BundleError {
             manifest: self.manifest.clone(),
             field,
-            file: self.wav.target.clone(),
+            file: self.wav_path.clone(),
             problem: p,
         }
     }
 
     /// Appends one frame: one SI value per signal, in the order given to
-    /// [`BundleWriter::create`]. Refuses a non-finite value or one beyond the float range of
-    /// the WAV (naming the signal and the sample).
+    /// [`BundleWriter::create`] (values beyond the signals are ignored). Refuses a non-finite
+    /// value or one beyond the float range of the WAV (naming the signal and the sample).
     pub fn push(&mut self, values: &[f64]) -> Result<(), BundleError> {
-        let index = self.frames;
-        for (i, v) in values.iter().take(self.quantities.len()).enumerate() {
-            let s = *v as f32;
-            if !s.is_finite() {
-                let p = if v.is_finite() {
-                    Problem::OutOfRange {
-                        value: v.to_string(),
-                        why: "beyond the 32-bit float range of the WAV",
-                    }
-                } else {
-                    Problem::NonFinite { index, value: *v }
-                };
-                return Err(self.fail(format!("signal[{i}]"), p));
-            }
-            let written = self.writer.as_mut().map(|w| w.write_sample(s));
-            if let Some(Err(e)) = written {
-                return Err(self.fail("signal".into(), Problem::Write(e.to_string())));
-            }
+        self.push_frames(&values[..values.len().min(self.quantities.len())])
+    }
+
+    /// Appends whole frames, interleaved (frame after frame, each as for
+    /// [`BundleWriter::push`]): the way to write a block, one check and one conversion
+    /// for all of it. Refuses what `push` refuses, and a length that is not whole frames.
+    pub fn push_frames(&mut self, interleaved: &[f64]) -> Result<(), BundleError> {
+        let channels = self.quantities.len();
+        if interleaved.len() % channels != 0 {
+            let why = format!(
+                "{} values are not whole frames of {channels}",
+                interleaved.len()
+            );
+            return Err(self.fail("signal".into(), Problem::Write(why)));
         }
-        self.frames += 1;
+        match self.writer.as_mut().map(|w| w.push_f64(interleaved)) {
+            Some(Err(Refused::NotFinite { .. })) => return Err(self.refused(interleaved)),
+            Some(Err(Refused::Io(e))) => {
+                return Err(self.fail("signal".into(), Problem::Write(e.to_string())))
+            }
+            Some(Ok(())) | None => {}
+        }
+        self.frames += interleaved.len() / channels;
         Ok(())
+    }
+
+    /// The error for frames with a value the WAV cannot hold (the first such value).
+    #[cold]
+    fn refused(&self, interleaved: &[f64]) -> BundleError {
+        let channels = self.quantities.len();
+        let bad = interleaved.iter().position(|v| !(*v as f32).is_finite());
+        let (k, v) = bad.map_or((0, f64::NAN), |k| (k, interleaved[k]));
+        let p = if v.is_finite() {
+            Problem::OutOfRange {
+                value: v.to_string(),
+                why: "beyond the 32-bit float range of the WAV",
+            }
+        } else {
+            Problem::NonFinite {
+                index: self.frames + k / channels,
+                value: v,
+            }
+        };
+        self.fail(format!("signal[{}]", k % channels), p)
     }
 
     /// Completes the WAV, writes the manifest (with `note`), and renames both into place (WAV
@@ -253,10 +210,11 @@ impl BundleWriter {
         if self.frames == 0 {
             return Err(self.fail("signal[0]".into(), Problem::Empty));
         }
-        if let Some(w) = self.writer.take() {
-            w.finalize()
-                .map_err(|e| self.fail("signal".into(), Problem::Write(e.to_string())))?;
-        }
+        let wav = match self.writer.take().map(FloatWavWriter::finish) {
+            Some(Ok(w)) => w,
+            Some(Err(e)) => return Err(self.fail("signal".into(), Problem::Write(e.to_string()))),
+            None => return Err(self.fail("signal".into(), Problem::Write("finished".into()))),
+        };
         let doc = manifest_doc(
             &self.name,
             self.sample_rate_hz,
@@ -274,14 +232,18 @@ impl BundleWriter {
         let text = doc
             .to_toml()
             .map_err(|e| at_manifest(Problem::Write(e.to_string())))?;
-        let mut manifest = Staged::beside(&self.manifest);
-        fs::write(&manifest.temp, text).map_err(|e| at_manifest(Problem::Write(e.to_string())))?;
-        self.wav
-            .commit()
-            .map_err(|e| self.fail("signal".into(), Problem::Write(e.to_string())))?;
+        let mut manifest = Staged::create(&self.manifest).map_err(|e| at_manifest(write(e)))?;
         manifest
-            .commit()
+            .write_all(text.as_bytes())
             .map_err(|e| at_manifest(Problem::Write(e.to_string())))?;
+        // Both synced, then renamed: the WAV first, so a manifest never names a missing WAV.
+        commit_all([wav, manifest]).map_err(|e| {
+            if e.path == self.manifest {
+                at_manifest(write(e))
+            } else {
+                self.fail("signal".into(), write(e))
+            }
+        })?;
         Ok(self.frames)
     }
 }
@@ -289,8 +251,9 @@ impl BundleWriter {
 /// A mono 32-bit float WAV written sample by sample, optionally peak-normalised to -1 dBFS
 /// when finished (by rescaling the written samples in place, a block at a time).
 pub struct ListeningWavWriter {
-    wav: Staged,
-    writer: Option<WavWriter<BufWriter<File>>>,
+    path: PathBuf,
+    /// `None` once [`ListeningWavWriter::finish`] took it.
+    writer: Option<FloatWavWriter<Staged>>,
     peak_normalise: bool,
     peak: f32,
     samples: u64,
@@ -311,17 +274,11 @@ impl ListeningWavWriter {
         if sample_rate_hz == 0 {
             return Err(fail("sample rate is 0 Hz".into()));
         }
-        prepare_destination(path).map_err(|e| fail(e.to_string()))?;
-        let spec = WavSpec {
-            channels: 1,
-            sample_rate: sample_rate_hz,
-            bits_per_sample: 32,
-            sample_format: SampleFormat::Float,
-        };
-        let wav = Staged::beside(path);
-        let writer = WavWriter::create(&wav.temp, spec).map_err(|e| fail(e.to_string()))?;
+        let staged = Staged::create(path).map_err(|e| fail(e.reason))?;
+        let writer =
+            FloatWavWriter::new(staged, 1, sample_rate_hz).map_err(|e| fail(e.to_string()))?;
         Ok(ListeningWavWriter {
-            wav,
+            path: path.to_path_buf(),
             writer: Some(writer),
             peak_normalise,
             peak: 0.0,
@@ -331,50 +288,49 @@ impl ListeningWavWriter {
 
     fn fail(&self, reason: String) -> WavWriteError {
         WavWriteError {
-            path: self.wav.target.clone(),
+            path: self.path.clone(),
             reason,
         }
     }
 
     /// Appends samples (any unit); refuses a non-finite one.
     pub fn push(&mut self, samples: &[f32]) -> Result<(), WavWriteError> {
-        for &s in samples {
-            if !s.is_finite() {
-                let i = self.samples;
-                return Err(self.fail(format!("sample {i} is {s} (NaN or infinite)")));
-            }
-            self.peak = self.peak.max(s.abs());
-            let written = self.writer.as_mut().map(|w| w.write_sample(s));
-            if let Some(Err(e)) = written {
-                return Err(self.fail(e.to_string()));
-            }
-            self.samples += 1;
+        if let Some(k) = samples.iter().position(|s| !s.is_finite()) {
+            let (i, s) = (self.samples + k as u64, samples[k]);
+            return Err(self.fail(format!("sample {i} is {s} (NaN or infinite)")));
         }
+        self.peak = samples.iter().fold(self.peak, |m, s| m.max(s.abs()));
+        if let Some(Err(e)) = self.writer.as_mut().map(|w| w.push(samples)) {
+            return Err(self.fail(e.to_string()));
+        }
+        self.samples += samples.len() as u64;
         Ok(())
     }
 
     /// Completes the file, normalises it if asked (silence stays silence), and renames it
     /// into place. Returns the gain applied (1.0 when not normalising).
     pub fn finish(mut self) -> Result<f32, WavWriteError> {
-        if let Some(w) = self.writer.take() {
-            w.finalize().map_err(|e| self.fail(e.to_string()))?;
-        }
+        let wav = match self.writer.take().map(FloatWavWriter::finish) {
+            Some(Ok(w)) => w,
+            Some(Err(e)) => return Err(self.fail(e.to_string())),
+            None => return Err(self.fail("finished".into())),
+        };
         let gain = if self.peak_normalise && self.peak > 0.0 {
             LISTENING_PEAK / self.peak
         } else {
             1.0
         };
         if gain != 1.0 {
-            scale_float_samples(&self.wav.temp, self.samples, gain)
+            scale_float_samples(wav.temp_path(), self.samples, gain)
                 .map_err(|e| self.fail(format!("normalising: {e}")))?;
         }
-        self.wav.commit().map_err(|e| self.fail(e.to_string()))?;
+        wav.commit().map_err(|e| self.fail(e.reason))?;
         Ok(gain)
     }
 }
 
 /// Multiplies the last `samples` little-endian f32 of `path` (the data chunk of a WAV that
-/// hound wrote: it comes last, 4-byte samples need no pad byte) by `gain`, in place.
+/// [`FloatWavWriter`] wrote: it comes last, 4-byte samples need no pad byte) by `gain`, in place.
 fn scale_float_samples(path: &Path, samples: u64, gain: f32) -> std::io::Result<()> {
     let mut f = OpenOptions::new().read(true).write(true).open(path)?;
     let len = f.metadata()?.len();

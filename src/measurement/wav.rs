@@ -1,12 +1,13 @@
 //! WAV input/output: reading any channel of a 16/24/32-bit integer or 32-bit float file,
-//! writing the bundle's multi-channel float file and mono listening files.
+//! writing the bundle's multi-channel float file and mono listening files ([`super::float_wav`]).
 
 use std::path::Path;
 
-use hound::{SampleFormat, WavReader, WavSpec, WavWriter};
+use hound::{SampleFormat, WavReader};
 
 use super::atomic::Staged;
 use super::error::{Problem, WavWriteError};
+use super::float_wav::FloatWavWriter;
 
 /// A whole WAV file, samples normalised (integers to [-1, 1), floats as stored), interleaved.
 pub(crate) struct WavData {
@@ -85,22 +86,21 @@ pub(crate) fn write_float_wav(
     sample_rate_hz: u32,
     channels: &[&[f64]],
 ) -> Result<(), Problem> {
-    let write_err = |e: hound::Error| Problem::Write(e.to_string());
-    let spec = WavSpec {
-        channels: u16::try_from(channels.len())
-            .map_err(|_| Problem::Write("too many channels".into()))?,
-        sample_rate: sample_rate_hz,
-        bits_per_sample: 32,
-        sample_format: SampleFormat::Float,
-    };
+    let write_err = |e: std::io::Error| Problem::Write(e.to_string());
+    let count =
+        u16::try_from(channels.len()).map_err(|_| Problem::Write("too many channels".into()))?;
     let frames = channels.first().map_or(0, |c| c.len());
-    let mut writer = WavWriter::new(out, spec).map_err(write_err)?;
+    let mut writer = FloatWavWriter::new(out, count, sample_rate_hz).map_err(write_err)?;
+    let mut frame = vec![0.0; channels.len()];
     for n in 0..frames {
-        for c in channels {
-            writer.write_sample(c[n] as f32).map_err(write_err)?;
+        for (v, c) in frame.iter_mut().zip(channels) {
+            *v = c[n];
         }
+        writer
+            .push_f64(&frame)
+            .map_err(|e| Problem::Write(e.to_string()))?;
     }
-    writer.finalize().map_err(write_err)
+    writer.finish().map(drop).map_err(write_err)
 }
 
 /// Peak level of a normalised listening file: -1 dBFS.
@@ -139,20 +139,14 @@ pub fn write_wav_mono(
     } else {
         1.0
     };
-    let spec = WavSpec {
-        channels: 1,
-        sample_rate: sample_rate_hz,
-        bits_per_sample: 32,
-        sample_format: SampleFormat::Float,
-    };
     let mut staged = Staged::create(path).map_err(|e| fail(e.reason))?;
-    let mut writer = WavWriter::new(&mut staged, spec).map_err(|e| fail(e.to_string()))?;
-    for &s in samples {
-        writer
-            .write_sample(s * gain)
-            .map_err(|e| fail(e.to_string()))?;
+    let mut writer =
+        FloatWavWriter::new(&mut staged, 1, sample_rate_hz).map_err(|e| fail(e.to_string()))?;
+    for block in samples.chunks(4_096) {
+        let scaled: Vec<f32> = block.iter().map(|s| s * gain).collect();
+        writer.push(&scaled).map_err(|e| fail(e.to_string()))?;
     }
-    writer.finalize().map_err(|e| fail(e.to_string()))?;
+    writer.finish().map_err(|e| fail(e.to_string()))?;
     staged.commit().map_err(|e| fail(e.reason))?;
     Ok(gain)
 }

@@ -10,6 +10,10 @@
 //! the periodic noise of measurement systems), so that a long render holds one period
 //! (8 MB), not the whole signal. [`Stimulus::samples`] hands any stimulus out block by block.
 
+mod phasor;
+
+pub(crate) use phasor::Rotation;
+
 use realfft::RealFftPlanner;
 use std::f64::consts::PI;
 
@@ -288,9 +292,10 @@ impl Stimulus {
     }
 
     /// The first `n` samples at `sample_rate_hz`, to be taken block by block
-    /// ([`Samples::fill`]) in bounded memory: a formula of time is evaluated per sample; pink
-    /// noise holds one period of at most [`PINK_PERIOD`] samples. Allocates (pink noise: its
-    /// period and one inverse FFT of it).
+    /// ([`Samples::fill`]) in bounded memory: a tone's sine comes from a rotating phasor
+    /// ([`Rotation`]: one complex product per sample, exact every 1,024); pink noise holds one
+    /// period of at most [`PINK_PERIOD`] samples. Allocates (pink noise: its period and one
+    /// inverse FFT of it).
     pub fn samples(&self, sample_rate_hz: f64, n: usize) -> Samples {
         let source = match &self.signal {
             Signal::Pink {
@@ -318,36 +323,27 @@ impl Stimulus {
                 *rms_v,
                 *seed,
             )),
-            _ => Source::Formula(self.clone()),
-        };
-        Samples {
-            source,
-            rate_hz: sample_rate_hz,
-            fade: self.fade_samples(sample_rate_hz),
-            next: 0,
-            total: n,
-        }
-    }
-
-    /// Sample `k` (V) at `sample_rate_hz`, fade-in applied, equal to `render(..)[k]`, for the
-    /// signals that are a formula of time (sine, two-tone, silence), so that a long signal can
-    /// be produced block by block in bounded memory. `None` for pink noise, which exists only
-    /// as a whole period (one inverse FFT; [`Stimulus::samples`] hands it out).
-    pub(crate) fn sample_at(&self, sample_rate_hz: f64, k: usize) -> Option<f32> {
-        let t = k as f64 / sample_rate_hz;
-        let v = match &self.signal {
-            Signal::Sine { freq_hz, peak_v } => peak_v * (2.0 * PI * freq_hz * t).sin(),
+            Signal::Sine { freq_hz, peak_v } => {
+                Source::Tones(vec![(*peak_v, rotation(*freq_hz, sample_rate_hz))])
+            }
             Signal::TwoTone {
                 f1_hz,
                 u1_v,
                 f2_hz,
                 u2_v,
-            } => u1_v * (2.0 * PI * f1_hz * t).sin() + u2_v * (2.0 * PI * f2_hz * t).sin(),
-            Signal::Pink { .. } | Signal::Bursts { .. } => return None,
-            Signal::Silence => 0.0,
+            } => Source::Tones(vec![
+                (*u1_v, rotation(*f1_hz, sample_rate_hz)),
+                (*u2_v, rotation(*f2_hz, sample_rate_hz)),
+            ]),
+            Signal::Silence => Source::Tones(Vec::new()),
         };
-        let fade = self.fade_samples(sample_rate_hz);
-        Some(if k < fade { v * fade_gain(k, fade) } else { v } as f32)
+        Samples {
+            source,
+            sum: Vec::new(),
+            fade: self.fade_samples(sample_rate_hz),
+            next: 0,
+            total: n,
+        }
     }
 
     /// Length of the fade-in (samples).
@@ -363,39 +359,60 @@ pub const PINK_PERIOD: usize = 1 << 20;
 /// A stimulus handed out block by block ([`Stimulus::samples`]).
 pub struct Samples {
     source: Source,
-    rate_hz: f64,
+    /// The tones of the block being filled, summed (V); as long as the longest block.
+    sum: Vec<f64>,
     fade: usize,
     next: usize,
     total: usize,
 }
 
 enum Source {
-    /// A formula of time ([`Stimulus::sample_at`]).
-    Formula(Stimulus),
+    /// Tones `peak · sin ωk` (V, with ω of its [`Rotation`]), summed; none: silence.
+    Tones(Vec<(f64, Rotation)>),
     /// One period of a signal that exists only whole (pink noise), before the fade-in.
     Period(Vec<f64>),
 }
 
 impl Samples {
     /// Fills `out` with the next samples (V); returns how many (fewer only at the end).
+    /// Allocates when a block is longer than any before it (the tones' sum).
     pub fn fill(&mut self, out: &mut [f32]) -> usize {
         let n = out.len().min(self.total - self.next);
-        for (k, o) in (self.next..).zip(&mut out[..n]) {
-            *o = match &self.source {
-                Source::Formula(s) => s.sample_at(self.rate_hz, k).unwrap_or(0.0),
-                Source::Period(p) => {
-                    let v = p[k % p.len()];
-                    (if k < self.fade {
-                        v * fade_gain(k, self.fade)
-                    } else {
-                        v
-                    }) as f32
+        let (out, start, fade) = (&mut out[..n], self.next, self.fade);
+        match &mut self.source {
+            Source::Tones(tones) => {
+                // Tone by tone over the block, each phasor's state in registers.
+                self.sum.clear();
+                self.sum.resize(n, 0.0);
+                for (a, r) in tones {
+                    r.add_sines(*a, &mut self.sum);
                 }
-            };
+                let sum = &self.sum[..n];
+                fill_faded(out, start, fade, |k| sum[k - start]);
+            }
+            Source::Period(p) => fill_faded(out, start, fade, |k| p[k % p.len()]),
         }
         self.next += n;
         n
     }
+}
+
+/// `out[j] = value(start + j)` (V) with the fade-in of `fade` samples, rounded to f32.
+#[inline]
+fn fill_faded(out: &mut [f32], start: usize, fade: usize, mut value: impl FnMut(usize) -> f64) {
+    let fading = fade.saturating_sub(start).min(out.len());
+    let (head, tail) = out.split_at_mut(fading);
+    for (k, o) in (start..).zip(head) {
+        *o = (value(k) * fade_gain(k, fade)) as f32;
+    }
+    for (k, o) in (start + fading..).zip(tail) {
+        *o = value(k) as f32;
+    }
+}
+
+/// The phasor of a tone of `freq_hz` sampled at `sample_rate_hz`.
+fn rotation(freq_hz: f64, sample_rate_hz: f64) -> Rotation {
+    Rotation::new(2.0 * PI * freq_hz / sample_rate_hz)
 }
 
 /// Raised-cosine fade-in gain of sample `k` of a `fade`-sample fade.
@@ -500,6 +517,67 @@ fn bursts(n: usize, fs: f64, (lo, hi): (f64, f64), rms_v: f64, seed: u64) -> Vec
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The tones streamed by the phasor are the formulas of the paper (eq. 6) to the f32 they
+    /// are handed out in, ten minutes in as at the start, and blocks of any size give the
+    /// same bits as the whole signal.
+    #[test]
+    fn tones_are_the_formula_in_blocks_of_any_size() {
+        let fs = 48_000.0;
+        let sine = Stimulus::parse("sine 70Hz 15V").unwrap();
+        let two = Stimulus::parse("two-tone 20Hz@8V 1kHz@4V").unwrap();
+        let ten_min = 600 * 48_000;
+        /// A stimulus, its formula of time, the sum of its peaks (V), its highest frequency (Hz).
+        type Case<'a> = (&'a Stimulus, fn(f64) -> f64, f64, f64);
+        let cases: [Case; 2] = [
+            (&sine, |t| 15.0 * (2.0 * PI * 70.0 * t).sin(), 15.0, 70.0),
+            (
+                &two,
+                |t| 8.0 * (2.0 * PI * 20.0 * t).sin() + 4.0 * (2.0 * PI * 1_000.0 * t).sin(),
+                12.0,
+                1_000.0,
+            ),
+        ];
+        for (s, f, peak, f_max) in cases {
+            let whole = s.render(fs, 20_000);
+            let fade = s.fade_samples(fs);
+            let mut blocks = s.samples(fs, 20_000);
+            let mut pieces = Vec::new();
+            for size in [1usize, 7, 1_023, 1_025, 4_096].iter().cycle() {
+                let mut buf = vec![0.0f32; *size];
+                let got = blocks.fill(&mut buf);
+                pieces.extend_from_slice(&buf[..got]);
+                if got < *size {
+                    break;
+                }
+            }
+            assert_eq!(pieces, whole);
+            let mut long = s.samples(fs, ten_min + 2_000);
+            let mut skip = vec![0.0f32; 1 << 16];
+            let mut at = 0;
+            while at + skip.len() <= ten_min {
+                at += long.fill(&mut skip);
+            }
+            at += long.fill(&mut skip[..ten_min - at]);
+            let mut tail = vec![0.0f32; 2_000];
+            long.fill(&mut tail);
+            let starts = (fade..fade + 2_000).map(|k| (k, whole[k]));
+            let ends = (0..2_000).map(|k| (at + k, tail[k]));
+            for (k, v) in starts.chain(ends) {
+                // One f32 rounding, and the phase rounding either side has at time t (a few
+                // ulps of 2πft: 1e-10 rad ten minutes in). A wrong frequency, phase or
+                // amplitude, or a sample lost between blocks, is off by orders more.
+                let t = k as f64 / fs;
+                let exact = f(t);
+                let phase = 8.0 * (2.0 * PI * f_max * t) * f64::EPSILON;
+                let tol = exact.abs() * f64::from(f32::EPSILON) + peak * phase.max(1e-15);
+                assert!(
+                    (f64::from(v) - exact).abs() <= tol,
+                    "sample {k}: {v} against {exact}"
+                );
+            }
+        }
+    }
 
     #[test]
     fn parses_the_documented_forms() {
