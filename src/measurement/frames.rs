@@ -2,6 +2,7 @@
 //! drive WAV of `render --input`, whole or block by block.
 
 use super::error::FileError;
+use super::pcm::DataBlocks;
 use std::fs::File;
 use std::io::BufReader;
 
@@ -63,18 +64,24 @@ pub fn bundle_from_frames(
 /// their position.
 pub struct DriveWavReader {
     reader: hound::WavReader<BufReader<File>>,
+    /// The data a block at a time where its layout allows ([`super::pcm`]); else `reader`.
+    blocks: Option<DataBlocks>,
     path: std::path::PathBuf,
     /// `None`: float samples; `Some(s)`: integers times `s`.
     int_scale: Option<f32>,
     channels: usize,
     /// Samples (all channels) read so far.
     read: usize,
+    /// The samples of the block being read (all channels, normalised).
+    block: Vec<f32>,
 }
 
 impl DriveWavReader {
     /// Opens `path` (reads the header only).
     pub fn open(path: &std::path::Path) -> Result<DriveWavReader, FileError> {
         let reader = hound::WavReader::open(path)
+            .map_err(|e| FileError::new(path, format!("cannot read WAV: {e}")))?;
+        let blocks = DataBlocks::open(path)
             .map_err(|e| FileError::new(path, format!("cannot read WAV: {e}")))?;
         let spec = reader.spec();
         let int_scale = match spec.sample_format {
@@ -85,10 +92,12 @@ impl DriveWavReader {
         };
         Ok(DriveWavReader {
             reader,
+            blocks,
             path: path.to_path_buf(),
             int_scale,
             channels: spec.channels.max(1) as usize,
             read: 0,
+            block: Vec::new(),
         })
     }
 
@@ -107,49 +116,66 @@ impl DriveWavReader {
         self.reader.spec().channels
     }
 
-    /// The next sample of the file, normalised; `None` at the end.
-    fn next_sample(&mut self) -> Result<Option<f32>, FileError> {
-        let path = &self.path;
-        let v = match self.int_scale {
-            None => self.reader.samples::<f32>().next().transpose(),
-            Some(s) => self
-                .reader
-                .samples::<i32>()
-                .next()
-                .transpose()
-                .map(|o| o.map(|v| v as f32 * s)),
-        }
-        .map_err(|e| FileError::new(path, e))?;
-        if let Some(v) = v {
-            if !v.is_finite() {
-                let k = self.read;
-                return Err(FileError::new(
-                    path,
-                    format!("sample {k} (frame {}) is not finite", k / self.channels),
-                ));
-            }
-            self.read += 1;
-        }
-        Ok(v)
-    }
-
     /// Fills `out` with the next mono frames; returns how many (fewer than `out.len()` only
-    /// at the end of the file).
+    /// at the end of the file). Allocates when a block is longer than any before it.
     pub fn fill(&mut self, out: &mut [f32]) -> Result<usize, FileError> {
         let ch = self.channels;
-        for (n, o) in out.iter_mut().enumerate() {
-            let mut sum = 0.0f32;
-            for c in 0..ch {
-                match self.next_sample()? {
-                    Some(v) => sum += v,
-                    None if c == 0 => return Ok(n),
-                    None => break, // a truncated last frame: averaged over every channel
-                }
-            }
-            *o = sum / ch as f32;
+        let want = out.len() * ch;
+        // The block's samples through one iterator (normalised), then checked and mixed; a
+        // read error after a non-finite sample of the same block comes second, as it would
+        // sample by sample.
+        self.block.clear();
+        let failed = match (&mut self.blocks, self.int_scale) {
+            (Some(b), k) => b
+                .read(want, k.unwrap_or(1.0), &mut self.block)
+                .map(|e| e.to_string()),
+            (None, None) => collect(
+                self.reader.samples::<f32>().take(want),
+                &mut self.block,
+                |v| v,
+            ),
+            (None, Some(k)) => collect(
+                self.reader.samples::<i32>().take(want),
+                &mut self.block,
+                |v| v as f32 * k,
+            ),
+        };
+        if let Some(j) = self.block.iter().position(|v| !v.is_finite()) {
+            let k = self.read + j;
+            return Err(FileError::new(
+                &self.path,
+                format!("sample {k} (frame {}) is not finite", k / ch),
+            ));
         }
-        Ok(out.len())
+        if let Some(e) = failed {
+            return Err(FileError::new(&self.path, e));
+        }
+        self.read += self.block.len();
+        if ch == 1 {
+            out[..self.block.len()].copy_from_slice(&self.block);
+        } else {
+            // A truncated last frame is averaged over every channel.
+            for (o, frame) in out.iter_mut().zip(self.block.chunks(ch)) {
+                *o = frame.iter().fold(0.0f32, |sum, v| sum + v) / ch as f32;
+            }
+        }
+        Ok(self.block.len().div_ceil(ch))
     }
+}
+
+/// Pushes `to_f32` of each sample onto `block` up to the first read error, which it returns.
+fn collect<S>(
+    samples: impl Iterator<Item = Result<S, hound::Error>>,
+    block: &mut Vec<f32>,
+    to_f32: impl Fn(S) -> f32,
+) -> Option<String> {
+    for s in samples {
+        match s {
+            Ok(v) => block.push(to_f32(v)),
+            Err(e) => return Some(e.to_string()),
+        }
+    }
+    None
 }
 
 /// A WAV for use as drive signal, whole ([`DriveWavReader`] read to the end; the memory

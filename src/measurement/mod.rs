@@ -12,6 +12,7 @@ mod error;
 mod float_wav;
 mod frames;
 mod manifest;
+mod pcm;
 mod quantity;
 pub mod recording;
 mod stream;
