@@ -151,6 +151,36 @@ fn driver_b_two_tone_loses_30_db_of_modulation_distortion() {
     assert!(db(x1.dc().abs() / x0.dc().abs()) <= -20.0);
 }
 
+/// The tweeter (resonance 1.5 kHz), every effect compensated, Doppler included: the warp's
+/// spring sits at 1/16 of the resonance (`compensate::doppler_spring_hz`). With the woofers'
+/// 2 Hz, the warp's slow acceleration pushed the desired motion 1.5 mm off (300 times the
+/// excursion, where Bl(x) changes sign) and the drive overflowed within 0.12 s, at any level
+/// from 1 V up; now the drive stays near the plain one and the pressure's HD2 falls.
+#[test]
+fn a_tweeters_doppler_compensation_stays_bounded_and_works() {
+    let spk = common::preset("tweeter");
+    let drive = drive_of("sine 3kHz 3V", 1.5);
+    let (out, c) = compensate(&spk, Strengths::all(), &settings(Strengths::all()), &drive);
+    let lat = c.latency_samples();
+    let worst = (lat..drive.len())
+        .map(|k| (out[k] - drive[k - lat]).abs())
+        .fold(0.0f32, f32::max);
+    assert!(
+        worst < 1.0,
+        "the compensation moved the drive by up to {worst} V"
+    );
+    assert_eq!(c.limited_samples(), 0);
+    let (_, p0) = speaker(&spk, Strengths::all(), &drive);
+    let (_, p1) = speaker(&spk, Strengths::all(), &out);
+    let (before, after) = (harmonics(&p0, 3_000), harmonics(&p1, 3_000));
+    assert!(
+        after[0] <= before[0] - 20.0,
+        "pressure HD2 {:.1} → {:.1} dB",
+        before[0],
+        after[0]
+    );
+}
+
 #[test]
 fn where_the_motor_cannot_give_the_force_the_drive_falls_back() {
     // Driver A at 20 Hz, 15 V: the linear motion reaches 15 mm, where Bl(x) + bf(x)·i can

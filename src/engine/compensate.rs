@@ -7,7 +7,9 @@
 //!
 //! 1. The reference model (the compensator's model with each compensated effect's strength
 //!    lowered by its compensation strength) is integrated (RK4) on the input: it gives the
-//!    desired motion x_d, v_d and acceleration a_d.
+//!    desired motion x_d, v_d and acceleration a_d. While that model is linear in its motion
+//!    (every effect that acts compensated) and the controls stand still, its RK4 step runs as
+//!    one matrix ([`LinearStep`], the same step to rounding).
 //! 2. The speaker's other states (the L2 current i2, the creep deflections, the box and port,
 //!    the coil and magnet temperatures) are integrated by Heun's method *along the desired
 //!    motion*: they are what the speaker's states will be once it moves so.
@@ -25,7 +27,7 @@
 //! samples ahead of the inverse, and the inverse reads its acceleration earlier by `x/c`,
 //! with x where the cone will be when the sound is received (the engine reads the cone's
 //! position then: model.md, p(t) = ρ/(2πr)·q̇(t − D0 + x(t)/c)), displacement and velocity
-//! kept consistent with it ([`DOPPLER_SPRING_HZ`]). The cone then emits at τ what the
+//! kept consistent with it ([`doppler_spring_hz`]). The cone then emits at τ what the
 //! reference emits at τ − x/c, and the listener hears the reference delayed by a constant.
 //!
 //! The compensator is open loop: it never measures the speaker, so a model mismatch can only
@@ -44,6 +46,7 @@ use super::dynamics::{
     State, N_STATE,
 };
 use super::integrator::rk4_lanes_from;
+use super::linear_step::LinearStep;
 use super::processor::{EngineError, ProcessorConfig};
 use super::smoothing::Smoother;
 use super::stability;
@@ -56,10 +59,27 @@ pub(crate) const LIMIT_RELEASE_MS: f64 = 5.0;
 /// Ramp of a compensation strength or of [`Compensator::set_enabled`] (ms).
 pub(crate) const STRENGTH_RAMP_MS: f64 = 20.0;
 
-/// Corner of the spring that keeps the Doppler warp's change of the desired displacement from
-/// drifting (Hz): far below the band where Doppler matters, so that there the change is the
-/// double integral of the warped acceleration.
+/// Lowest corner of the spring that keeps the Doppler warp's change of the desired
+/// displacement from drifting (Hz); see [`doppler_spring_hz`].
 pub(crate) const DOPPLER_SPRING_HZ: f64 = 2.0;
+
+/// The corner of that spring as a fraction of the driver's resonance (when above
+/// [`DOPPLER_SPRING_HZ`]); see [`doppler_spring_hz`].
+pub(crate) const DOPPLER_SPRING_PER_RESONANCE: f64 = 1.0 / 16.0;
+
+/// The corner (Hz) of the spring of the Doppler warp for a driver whose resonance is
+/// `resonance_hz`: 1/16 of the resonance, at least 2 Hz (the paper's woofers, resonances near
+/// 30 Hz, get 2 Hz). Far below the band where Doppler matters, so that there the change of the
+/// displacement is the double integral of the warped acceleration; not lower, because the
+/// warp's acceleration has a slow part (the engine reads the cone's position at reception, so
+/// −⟨a·v(t + r/c)⟩/c is not zero), which the spring turns into a displacement offset of that
+/// part over ω² until its mean is removed. Relative to the motion that offset grows as
+/// f³·X/(c·f_spring²): with 2 Hz, a 25 mm tweeter (resonance 1.5 kHz) at 3 kHz and 1 V is
+/// pushed 1.5 mm off, 300 times its excursion, where Bl(x) changes sign and the inverse runs
+/// away; with 94 Hz the offset stays below its excursion.
+pub(crate) fn doppler_spring_hz(resonance_hz: f64) -> f64 {
+    (DOPPLER_SPRING_PER_RESONANCE * resonance_hz).max(DOPPLER_SPRING_HZ)
+}
 
 /// Largest current the compensator will ask for (A): beyond it the model is being asked for
 /// something no amplifier gives.
@@ -209,6 +229,8 @@ pub struct Compensator {
     kc_reference: LaneConsts<f64>,
     /// Doppler warp (samples per metre of x), 0 when Doppler is not compensated.
     warp_samples_per_m: f64,
+    /// Corner of the warp's spring (rad/s), [`doppler_spring_hz`].
+    doppler_spring_w: f64,
     /// Internal steps per host sample and their length (s).
     substeps: usize,
     h_s: f64,
@@ -218,6 +240,13 @@ pub struct Compensator {
     /// The reference's rates at `z_ref` and the voltage they were taken at (V): the next
     /// step's first stage when it starts at that voltage (`None` after the controls moved).
     k_ref: Option<(f64, State)>,
+    /// The reference's step as a matrix while it is linear in its motion and its controls
+    /// stand still (every effect that acts compensated): the same step to rounding, at a
+    /// fraction of the cost ([`LinearStep`]).
+    linear: Option<LinearStep>,
+    /// Tests: never use the matrix step.
+    #[cfg(test)]
+    no_linear_step: bool,
     /// The reference's trajectory (x, v, a) of the last internal instants, newest at
     /// `traj_pos`: the inverse reads it `delay` host samples back, time-warped for Doppler.
     traj: Vec<[f64; 3]>,
@@ -285,6 +314,7 @@ impl Compensator {
             )));
         }
         let plant = Plant::new(model);
+        let resonance_hz = (plant.rest[0] * plant.inv_mms).sqrt() / (2.0 * std::f64::consts::PI);
         let all_on = Controls::cook(&plant, [1.0; EFFECT_COUNT], 0.0);
         let range = (model.bl.range_m().0, model.bl.range_m().1);
         let rho = stability::max_eigenvalue_per_s(&plant, &all_on, range);
@@ -304,11 +334,15 @@ impl Compensator {
             speaker: std::array::from_fn(|k| Smoother::new(strengths.get(Effect::ALL[k]), ramp)),
             comp,
             warp_samples_per_m: 0.0,
+            doppler_spring_w: 2.0 * std::f64::consts::PI * doppler_spring_hz(resonance_hz),
             substeps,
             h_s: 1.0 / (substeps as f64 * fs),
             z_ref: [0.0; N_STATE],
             u_ref: 0.0,
             k_ref: None,
+            linear: None,
+            #[cfg(test)]
+            no_linear_step: false,
             traj: vec![[0.0; 3]; substeps * (delay + warp + 4)],
             traj_pos: 0,
             dx: 0.0,
@@ -448,6 +482,7 @@ impl Compensator {
         }
         self.controls_moving = false;
         self.recook();
+        self.settle();
         self.z_ref = [0.0; N_STATE];
         self.u_ref = 0.0;
         self.k_ref = None;
@@ -511,8 +546,24 @@ impl Compensator {
         self.kc_full = LaneConsts::cook(&self.plant, &self.full);
         self.kc_reference = LaneConsts::cook(&self.plant, &self.reference);
         self.k_ref = None;
+        if self.linear.take().is_some() {
+            // The matrix step left the reference's temperatures standing; its coil is the
+            // speaker's, whose temperatures the inverse has kept.
+            self.z_ref[idx::TV] = self.shadow[idx::TV];
+            self.z_ref[idx::TM] = self.shadow[idx::TM];
+        }
         let doppler = full[Effect::Doppler.index()] - reference[Effect::Doppler.index()];
         self.warp_samples_per_m = doppler / (self.h_s * self.substeps as f64) / SPEED_OF_SOUND_M_S;
+    }
+
+    /// Once the controls stand still: the reference's matrix step, if it is linear in its
+    /// motion now. About 20 integrator steps, no allocation.
+    fn settle(&mut self) {
+        #[cfg(test)]
+        if self.no_linear_step {
+            return;
+        }
+        self.linear = LinearStep::probe(&self.plant, &self.reference, &self.kc_reference, self.h_s);
     }
 
     /// The speaker's state rates at `z` under the voltage `u_v`.
@@ -546,6 +597,9 @@ impl Compensator {
                 .iter()
                 .chain(&self.speaker)
                 .any(Smoother::is_smoothing);
+            if !self.controls_moving {
+                self.settle();
+            }
         }
         let u = if u_in.is_finite() {
             f64::from(u_in)
@@ -554,8 +608,8 @@ impl Compensator {
         };
         let len = self.ring.len();
         self.ring[self.pos] = u;
-        let uncompensated = self.ring[(self.pos + 1) % len];
-        self.pos = (self.pos + 1) % len;
+        self.pos = wrap(self.pos + 1, len);
+        let uncompensated = self.ring[self.pos];
 
         let from = self.u_ref;
         let m = self.substeps as f64;
@@ -622,17 +676,23 @@ impl Compensator {
     /// trajectory ring.
     #[inline(always)]
     fn advance_reference<const FUSED: bool>(&mut self, u_start: f64, u_mid: f64, u_end: f64) {
-        let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
-        let h = self.h_s;
-        let k1 = match self.k_ref {
-            Some((u, k)) if u.to_bits() == u_start.to_bits() => k,
-            _ => derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_start).0,
+        let a = if let Some(map) = &self.linear {
+            let (z, a) = map.step::<FUSED>(&self.z_ref, u_start, u_mid, u_end);
+            self.z_ref = z;
+            a
+        } else {
+            let (p, c, kc) = (&self.plant, &self.reference, &self.kc_reference);
+            let h = self.h_s;
+            let k1 = match self.k_ref {
+                Some((u, k)) if u.to_bits() == u_start.to_bits() => k,
+                _ => derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_start).0,
+            };
+            self.z_ref = rk4_lanes_from::<f64, FUSED>(p, c, kc, &self.z_ref, &k1, u_mid, u_end, h);
+            let k_end = derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_end).0;
+            self.k_ref = Some((u_end, k_end));
+            k_end[idx::V]
         };
-        self.z_ref = rk4_lanes_from::<f64, FUSED>(p, c, kc, &self.z_ref, &k1, u_mid, u_end, h);
-        let k_end = derivative_lanes::<f64, FUSED>(p, c, kc, &self.z_ref, u_end).0;
-        self.k_ref = Some((u_end, k_end));
-        let a = k_end[idx::V];
-        self.traj_pos = (self.traj_pos + 1) % self.traj.len();
+        self.traj_pos = wrap(self.traj_pos + 1, self.traj.len());
         self.traj[self.traj_pos] = [self.z_ref[idx::X], self.z_ref[idx::V], a];
     }
 
@@ -648,7 +708,8 @@ impl Compensator {
             1.0
         };
         let (whole, t) = (back.floor(), back - back.floor());
-        let at = |k: usize| self.traj[(self.traj_pos + 2 * len - k) % len];
+        // (k < len: `back` is clamped within the ring.)
+        let at = |k: usize| self.traj[wrap(self.traj_pos + len - k, len)];
         let w = whole as usize;
         if t == 0.0 {
             return at(w);
@@ -669,11 +730,12 @@ impl Compensator {
     /// earlier by `x/c` (x: the reference where the cone will be when this instant's sound is
     /// received), and the displacement and velocity are made consistent with it: the warp's
     /// change of acceleration `δa` drives `δx'' + 2ζω·δx' + ω²·δx = δa` (ω = 2π ·
-    /// [`DOPPLER_SPRING_HZ`], ζ = 0.7; velocity Verlet; δa without its slow mean), added to
+    /// [`doppler_spring_hz`], ζ = 0.7; velocity Verlet; δa without its slow mean), added to
     /// the unwarped x and v, and
     /// `a = a_ref + δa − 2ζω·δv − ω²·δx` — so that x'' = a exactly, with no drift. (Reading x
     /// and v warped as well would be inconsistent with a by the warp's own size: the suspension
     /// force of that spurious x undoes the correction below resonance.)
+    #[inline(always)]
     fn desired(&mut self) -> [f64; 3] {
         let m = self.substeps as f64;
         let base = self.delay as f64 * m;
@@ -686,7 +748,7 @@ impl Compensator {
         let da_full = self.trajectory(base + warp * m)[2] - plain[2];
         // Its mean is no sound (a constant acceleration is a constant pressure) but would push
         // the cone off centre: it is removed (one-pole mean at half the spring's corner).
-        let w = 2.0 * std::f64::consts::PI * DOPPLER_SPRING_HZ;
+        let w = self.doppler_spring_w;
         self.da_mean += (0.5 * w * self.h_s).min(1.0) * (da_full - self.da_mean);
         let da = da_full - self.da_mean;
         let (k1, k2, h) = (1.4 * w, w * w, self.h_s);
@@ -789,6 +851,16 @@ impl Compensator {
     }
 }
 
+/// `i` into a ring of `len` slots, for `i < 2·len` (a compare, not a division).
+#[inline(always)]
+fn wrap(i: usize, len: usize) -> usize {
+    if i >= len {
+        i - len
+    } else {
+        i
+    }
+}
+
 impl super::stage::DriveStage for Compensator {
     fn latency_samples(&self) -> usize {
         Compensator::latency_samples(self)
@@ -802,6 +874,35 @@ impl super::stage::DriveStage for Compensator {
 mod tests {
     use super::*;
 
+    const FS: f64 = 48_000.0;
+
+    fn preset(name: &str) -> Speaker {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("presets/{name}.toml"));
+        Speaker::from_preset_file(&path).unwrap()
+    }
+
+    /// A compensator at [`FS`] of `speaker` played with every effect, compensating every one.
+    fn every_effect_compensated(speaker: &Speaker) -> Compensator {
+        let config = ProcessorConfig::new(FS);
+        let settings = CompensateSettings::default();
+        Compensator::new(speaker, Strengths::all(), &config, &settings).unwrap()
+    }
+
+    /// `samples` of two sines at [`FS`], each (peak V, Hz).
+    fn two_tones(samples: usize, tones: [(f64, f64); 2]) -> Vec<f32> {
+        let w = 2.0 * std::f64::consts::PI / FS;
+        (0..samples)
+            .map(|n| {
+                let t = n as f64;
+                tones
+                    .iter()
+                    .map(|(v, f)| v * (w * f * t).sin())
+                    .sum::<f64>() as f32
+            })
+            .collect()
+    }
+
     /// The fused build (AVX2 + FMA, one rounding per multiply-add) computes the same inverse
     /// as the portable one: the drives agree to rounding through a control ramp, and the
     /// internal states differ in their last bits (else the fused build did not run).
@@ -810,20 +911,10 @@ mod tests {
         if Avx2Fma::detect().is_none() {
             return; // nothing to compare on this CPU
         }
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("presets/driver-a.toml");
-        let speaker = Speaker::from_preset_file(&path).unwrap();
-        let fs = 48_000.0;
-        let input: Vec<f32> = (0..6_000)
-            .map(|n| {
-                let t = n as f64 / fs;
-                (12.0 * (2.0 * std::f64::consts::PI * 70.0 * t).sin()
-                    + 3.0 * (2.0 * std::f64::consts::PI * 1_900.0 * t).sin()) as f32
-            })
-            .collect();
+        let speaker = preset("driver-a");
+        let input = two_tones(6_000, [(12.0, 70.0), (3.0, 1_900.0)]);
         let run = |fused: bool| {
-            let config = ProcessorConfig::new(fs);
-            let settings = CompensateSettings::default();
-            let mut c = Compensator::new(&speaker, Strengths::all(), &config, &settings).unwrap();
+            let mut c = every_effect_compensated(&speaker);
             c.fused = if fused { Avx2Fma::detect() } else { None };
             let mut out = vec![0.0f32; input.len()];
             c.process(&input[..2_000], &mut out[..2_000]);
@@ -845,6 +936,40 @@ mod tests {
         );
     }
 
+    /// The reference's matrix step changes the drive by rounding only, through a control
+    /// ramp that makes the reference nonlinear (no matrix) and one back to linear (the
+    /// matrix again); without the matrix, or with one read off wrongly, the drive is not the
+    /// same.
+    #[test]
+    fn the_matrix_step_of_a_linear_reference_changes_only_rounding() {
+        let speaker = preset("driver-b");
+        let input = two_tones(9_000, [(6.0, 40.0), (2.0, 1_100.0)]);
+        let run = |matrix: bool| {
+            let mut c = every_effect_compensated(&speaker);
+            c.no_linear_step = !matrix;
+            c.rest_model();
+            let mut used = vec![c.linear.is_some()];
+            let mut out = vec![0.0f32; input.len()];
+            c.process(&input[..3_000], &mut out[..3_000]);
+            c.set_strength(Effect::Kms, 0.4);
+            c.process(&input[3_000..6_000], &mut out[3_000..6_000]);
+            used.push(c.linear.is_some());
+            c.set_strength(Effect::Kms, 1.0);
+            c.process(&input[6_000..], &mut out[6_000..]);
+            used.push(c.linear.is_some());
+            (out, used)
+        };
+        let ((with, used), (without, unused)) = (run(true), run(false));
+        assert_eq!(used, [true, false, true]);
+        assert_eq!(unused, [false; 3]);
+        let peak = without.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+        let worst = with
+            .iter()
+            .zip(&without)
+            .fold(0.0f32, |m, (a, b)| m.max((a - b).abs()));
+        assert!(peak > 5.0 && worst <= 1e-5 * peak, "{worst:e} of {peak:e}");
+    }
+
     /// Without Le(i) the mechanical equation is exactly quadratic in the current: the
     /// coefficients of `accel_per_current` (read from the curves) predict the engine's own
     /// dv/dt at currents it was not given, off centre where Bl(x), bf(x) and Le'(x) all act.
@@ -852,9 +977,7 @@ mod tests {
     #[test]
     fn analytic_current_quadratic_matches_the_sampled_one() {
         for preset in ["driver-a", "driver-b", "tweeter"] {
-            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-                .join(format!("presets/{preset}.toml"));
-            let speaker = Speaker::from_preset_file(&path).unwrap();
+            let speaker = self::preset(preset);
             let config = ProcessorConfig::new(48_000.0);
             let settings = CompensateSettings::default();
             let c = Compensator::new(&speaker, Strengths::all(), &config, &settings).unwrap();

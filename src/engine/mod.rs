@@ -2,7 +2,8 @@
 //!
 //! [`Processor`] is the real-time engine; [`render_offline`] runs it offline with its latency
 //! removed. [`dynamics`] holds the state equations as a pure function, [`integrator`] the RK4
-//! step, [`stability`] the choice of the internal rate, [`divergence`] what happens when the
+//! step (`linear_step`: that step as one matrix for a model linear in its motion),
+//! [`stability`] the choice of the internal rate, [`divergence`] what happens when the
 //! model cannot be integrated, [`oversample`] the anti-alias filters, [`doppler`] the
 //! variable delay of the radiated pressure, [`cpu`] the capability that lets the fused
 //! (AVX2 + FMA) build run.
@@ -15,6 +16,7 @@ pub(crate) mod doppler;
 pub mod dynamics;
 pub mod integrator;
 pub(crate) mod lanes;
+pub(crate) mod linear_step;
 pub(crate) mod lut;
 pub(crate) mod meters;
 pub(crate) mod oversample;
