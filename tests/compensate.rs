@@ -296,6 +296,16 @@ fn never_allocates_is_block_size_invariant_and_survives_nan() {
     assert_eq!(n, 0, "the compensator allocated");
     assert_eq!(a, b, "block size changed the output");
     assert!(a.iter().all(|v| v.is_finite()));
+    // A strength ramp and its end (the reference's matrix step given up, then built anew when
+    // the controls stand still) allocate nothing either.
+    let n = common::counting::allocations(|| {
+        whole.set_strength(Effect::Kms, 0.5);
+        whole.process(&drive[..6_000], &mut a[..6_000]);
+        whole.set_strength(Effect::Kms, 1.0);
+        whole.process(&drive[6_000..], &mut a[6_000..]);
+    });
+    assert_eq!(n, 0, "a strength ramp allocated");
+    assert!(a.iter().all(|v| v.is_finite()));
 }
 
 #[test]
