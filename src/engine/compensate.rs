@@ -76,7 +76,9 @@ pub(crate) const DOPPLER_SPRING_PER_RESONANCE: f64 = 1.0 / 16.0;
 /// part over ω² until its mean is removed. Relative to the motion that offset grows as
 /// f³·X/(c·f_spring²): with 2 Hz, a 25 mm tweeter (resonance 1.5 kHz) at 3 kHz and 1 V is
 /// pushed 1.5 mm off, 300 times its excursion, where Bl(x) changes sign and the inverse runs
-/// away; with 94 Hz the offset stays below its excursion.
+/// away; with 94 Hz the offset is 1/2,200 of that, and the compensated drive stays within 1 V
+/// of the plain one at 3 V while the pressure's HD2 falls by more than 20 dB
+/// (tests/compensate.rs, `a_tweeters_doppler_compensation_stays_bounded_and_works`).
 pub(crate) fn doppler_spring_hz(resonance_hz: f64) -> f64 {
     (DOPPLER_SPRING_PER_RESONANCE * resonance_hz).max(DOPPLER_SPRING_HZ)
 }
