@@ -56,6 +56,13 @@ fn process_and_reset_never_allocate_and_never_emit_nan() {
                     p.reset();
                 }
             }
+            // Every effect off: when the ramp ends the processor reads its step off the
+            // integrator as one matrix and steps that (engine::linear_step), extremes too.
+            p.set_strengths(Strengths::none());
+            for (k, chunk) in input.chunks(256).enumerate() {
+                p.set_drive_gain(extremes[k % extremes.len()]);
+                p.process(chunk, &mut out[..chunk.len()]);
+            }
             let mut nan_in = [0.0f32; 64];
             nan_in[3] = f32::NAN;
             nan_in[9] = f32::INFINITY;

@@ -22,6 +22,8 @@ pub(crate) struct Radiation {
     line: DelayLine,
     /// Constant delay D0 (internal samples).
     base_delay: f64,
+    /// The read at D0, what the pressure is without Doppler (its weights computed once).
+    rest_taps: Taps,
     /// M·fs/c: internal samples of delay per metre of displacement.
     samples_per_m: f64,
     /// ρ/(2π·r) (Pa per m³/s²).
@@ -35,8 +37,10 @@ impl Radiation {
     pub(crate) fn new(base_delay: f64, internal_hz: f64, mic_distance_m: f64) -> Radiation {
         let samples_per_m = internal_hz / SPEED_OF_SOUND_M_S;
         let guard = DOPPLER_GUARD_M * samples_per_m;
+        let line = DelayLine::new((base_delay + guard).ceil() as usize + 4);
         Radiation {
-            line: DelayLine::new((base_delay + guard).ceil() as usize + 4),
+            rest_taps: line.taps(base_delay),
+            line,
             base_delay,
             samples_per_m,
             pressure_gain: AIR_DENSITY_KG_M3 / (2.0 * std::f64::consts::PI * mic_distance_m),
@@ -48,6 +52,9 @@ impl Radiation {
     #[inline(always)]
     pub(crate) fn pressure(&mut self, q_dot: f64, x_m: f64, strength: f64) -> f64 {
         self.line.push(q_dot);
+        if strength == 0.0 {
+            return self.pressure_gain * self.line.read_at(self.rest_taps);
+        }
         let x_doppler = (strength * x_m).clamp(-DOPPLER_GUARD_M, DOPPLER_GUARD_M);
         let delay = self.base_delay - x_doppler * self.samples_per_m;
         self.pressure_gain * self.line.read(delay)
@@ -105,6 +112,13 @@ impl DelayLine {
     /// The signal `delay` samples before the newest one (clamped to `[1, max_delay]`).
     #[inline(always)]
     pub(crate) fn read(&self, delay: f64) -> f64 {
+        self.read_at(self.taps(delay))
+    }
+
+    /// The whole delay (samples) and the four interpolation weights of a read at `delay`
+    /// ([`DelayLine::read`]).
+    #[inline(always)]
+    pub(crate) fn taps(&self, delay: f64) -> Taps {
         let d = if delay.is_finite() {
             delay.clamp(1.0, self.max_delay())
         } else {
@@ -113,15 +127,34 @@ impl DelayLine {
         // SAFETY: 1 ≤ d ≤ max_delay (finite, far inside i32), so truncation is the floor.
         let k = unsafe { d.to_int_unchecked::<i32>() } as usize;
         let f = d - k as f64;
-        let at = |n: usize| self.buf[(self.newest + self.buf.len() - n) & self.mask];
-        // Samples at delays k−1, k, k+1, k+2 ↔ positions −1, 0, 1, 2; evaluate at f.
-        let (ym1, y0, y1, y2) = (at(k - 1), at(k), at(k + 1), at(k + 2));
         let c_m1 = -f * (f - 1.0) * (f - 2.0) * (1.0 / 6.0);
         let c_0 = (f + 1.0) * (f - 1.0) * (f - 2.0) * 0.5;
         let c_1 = -(f + 1.0) * f * (f - 2.0) * 0.5;
         let c_2 = (f + 1.0) * f * (f - 1.0) * (1.0 / 6.0);
+        Taps {
+            whole: k,
+            weights: [c_m1, c_0, c_1, c_2],
+        }
+    }
+
+    /// The read of [`DelayLine::taps`]: samples at delays k−1, k, k+1, k+2 ↔ positions −1, 0,
+    /// 1, 2, weighted.
+    #[inline(always)]
+    pub(crate) fn read_at(&self, taps: Taps) -> f64 {
+        let k = taps.whole;
+        let at = |n: usize| self.buf[(self.newest + self.buf.len() - n) & self.mask];
+        let (ym1, y0, y1, y2) = (at(k - 1), at(k), at(k + 1), at(k + 2));
+        let [c_m1, c_0, c_1, c_2] = taps.weights;
         c_m1 * ym1 + c_0 * y0 + c_1 * y1 + c_2 * y2
     }
+}
+
+/// A read position of a [`DelayLine`]: the whole delay `k` (1 ≤ k ≤ the line's maximum) and
+/// the Lagrange weights of the samples at delays k−1 … k+2.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Taps {
+    whole: usize,
+    weights: [f64; 4],
 }
 
 #[cfg(test)]

@@ -450,7 +450,8 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     dz[X] = v;
     dz[V] = (f_motor + f_load) * kc.inv_mms;
 
-    (dz[TV], dz[TM]) = thermal_rates::<L, FUSED>(kc, re, i, &branch, z[TV], z[TM]);
+    let power = coil_power::<L, FUSED>(re, i, &branch);
+    (dz[TV], dz[TM]) = thermal_rates::<L, FUSED>(kc, power, z[TV], z[TM]);
 
     let q_dot = match plant.acoustic {
         Acoustic::Bandpass(..) => port_accel,
@@ -718,19 +719,42 @@ fn motor_force<L: Lane, const FUSED: bool>(
     fma(fma(bf, i, bl), i, f_reluctance)
 }
 
-/// The thermal circuit (paper Fig. 2): (dΔT_v/dt, dΔT_m/dt) (K/s) for the power
-/// `Re(T)·i² + R2(x)·(i − i2)²` dissipated in the coil.
+/// The power (W) dissipated in the coil, `Re·i² + R2(0)·(i − i2)²`, of a model at rest in
+/// every curve with heating off (the power of [`derivative_lanes`] under those controls, the
+/// same operations): what [`super::linear_step`] steps the temperatures with.
 #[inline(always)]
-fn thermal_rates<L: Lane, const FUSED: bool>(
+pub(crate) fn rest_coil_power<L: Lane, const FUSED: bool>(
+    plant: &Plant,
     kc: &LaneConsts<L>,
-    re: L,
     i: L,
-    branch: &Branch<L>,
+    i2: L,
+) -> L {
+    let zero = L::splat(0.0);
+    let branch = Branch {
+        r2: if plant.has_l2r2 { kc.r2.1 } else { zero },
+        i_r2: if plant.has_l2r2 { i - i2 } else { zero },
+        fm2: zero,
+        di2_dt: zero,
+    };
+    coil_power::<L, FUSED>(kc.re_ohm, i, &branch)
+}
+
+/// `Re(T)·i² + R2(x)·(i − i2)²` (W), the power dissipated in the coil.
+#[inline(always)]
+fn coil_power<L: Lane, const FUSED: bool>(re: L, i: L, branch: &Branch<L>) -> L {
+    L::mul_add::<FUSED>(re * i, i, branch.r2 * branch.i_r2 * branch.i_r2)
+}
+
+/// The thermal circuit (paper Fig. 2): (dΔT_v/dt, dΔT_m/dt) (K/s) for the power (W)
+/// dissipated in the coil ([`coil_power`]) and the temperature rises (K).
+#[inline(always)]
+pub(crate) fn thermal_rates<L: Lane, const FUSED: bool>(
+    kc: &LaneConsts<L>,
+    power: L,
     t_v: L,
     t_m: L,
 ) -> (L, L) {
     let [g_tv, inv_ctv, g_tm, inv_ctm] = kc.thermal;
-    let power = L::mul_add::<FUSED>(re * i, i, branch.r2 * branch.i_r2 * branch.i_r2);
     let flow_vm = (t_v - t_m) * g_tv;
     (
         (power - flow_vm) * inv_ctv,

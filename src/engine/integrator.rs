@@ -21,6 +21,26 @@ fn axpy<L: Lane, const FUSED: bool, const N: usize>(
     out
 }
 
+/// The states at which the RK4 step of length `h_s` from `z` (voltages `u_start`, `u_mid`
+/// at its start and middle) evaluates its stages 2, 3 and 4 (the first is `z`), formed as
+/// [`rk4_lanes`] forms them: what [`super::linear_step`] reads the stage currents off. Not for
+/// the audio path's every step (a probe).
+pub(crate) fn rk4_stage_states(
+    plant: &Plant,
+    controls: &Controls,
+    kc: &LaneConsts<f64>,
+    z: &State,
+    u_start: f64,
+    u_mid: f64,
+    h_s: f64,
+) -> [State; 3] {
+    let rates = |z: &State, u: f64| derivative_lanes::<f64, false>(plant, controls, kc, z, u).0;
+    let z2 = axpy::<f64, false, N_STATE>(z, 0.5 * h_s, &rates(z, u_start));
+    let z3 = axpy::<f64, false, N_STATE>(z, 0.5 * h_s, &rates(&z2, u_mid));
+    let z4 = axpy::<f64, false, N_STATE>(z, h_s, &rates(&z3, u_mid));
+    [z2, z3, z4]
+}
+
 /// One RK4 step of length `h_s` from state `z` at time t, with the voltage at t, t + h/2 and
 /// t + h. Returns the new state and dq/dt at time t (from the first stage). Portable
 /// arithmetic (no fused multiply-add): the processor's own fused build is private to the

@@ -33,6 +33,22 @@ pub(crate) trait Lane:
         -> ([Self; C], [Self; C]);
     /// The current law at each lane's `i_a` ([`CurrentLaw::eval`]).
     fn current_law(law: &CurrentLaw, i_a: Self) -> (Self, Self, Self);
+    /// `Σ_c columns[c][r]·x[c]` for the rows `r < R` (`R ≤ W`, a multiple of 4), the
+    /// columns summed in order, each term multiply-added ([`mul_add`]): a matrix stored by
+    /// column times a vector (`columns` and `x` of one length).
+    #[inline(always)]
+    fn columns_times<const FUSED: bool, const R: usize, const W: usize>(
+        columns: &[[f64; W]],
+        x: &[Self],
+    ) -> [Self; R] {
+        let mut acc = [Self::splat(0.0); R];
+        for (column, &v) in columns.iter().zip(x) {
+            for r in 0..R {
+                acc[r] = Self::mul_add::<FUSED>(Self::splat(column[r]), v, acc[r]);
+            }
+        }
+        acc
+    }
 }
 
 impl Lane for f64 {
@@ -51,6 +67,23 @@ impl Lane for f64 {
     #[inline(always)]
     fn curves<const C: usize, const FUSED: bool>(lut: &Lut<C>, x_m: f64) -> ([f64; C], [f64; C]) {
         lut.eval_with::<FUSED>(x_m)
+    }
+    #[inline(always)]
+    fn columns_times<const FUSED: bool, const R: usize, const W: usize>(
+        columns: &[[f64; W]],
+        x: &[f64],
+    ) -> [f64; R] {
+        #[cfg(target_arch = "x86_64")]
+        if FUSED {
+            return avx2::columns_times::<R, W>(columns, x);
+        }
+        let mut acc = [0.0; R];
+        for (column, &v) in columns.iter().zip(x) {
+            for r in 0..R {
+                acc[r] = mul_add::<FUSED>(column[r], v, acc[r]);
+            }
+        }
+        acc
     }
     #[inline(always)]
     fn current_law(law: &CurrentLaw, i_a: f64) -> (f64, f64, f64) {
@@ -272,6 +305,44 @@ mod imp {
 mod tests {
     use super::*;
 
+    /// The AVX2 column sums are the generic fused loop written out: the same bits, for every
+    /// size the linear step uses (a load off by a row, or the columns summed in another
+    /// order, would differ).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_column_sums_equal_the_fused_loop_bit_for_bit() {
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return; // nothing to compare on this CPU
+        }
+        #[target_feature(enable = "avx2,fma")]
+        fn compare<const R: usize>(columns: usize) {
+            let value = |k: usize| ((k * 7919 % 1000) as f64 - 499.5) * 1.37e-3;
+            let m: Vec<[f64; 20]> = (0..columns)
+                .map(|c| std::array::from_fn(|r| value(20 * c + r)))
+                .collect();
+            let x: Vec<f64> = (0..columns).map(|c| value(977 * c + 13)).collect();
+            let got = <f64 as Lane>::columns_times::<true, R, 20>(&m, &x);
+            let mut want = [0.0f64; R];
+            for (column, v) in m.iter().zip(&x) {
+                for r in 0..R {
+                    want[r] = column[r].mul_add(*v, want[r]);
+                }
+            }
+            assert_eq!(
+                got.map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{R} × {columns}"
+            );
+            assert!(got.iter().all(|v| *v != 0.0));
+        }
+        // SAFETY: AVX2 and FMA were detected above.
+        unsafe {
+            compare::<12>(7);
+            compare::<16>(10);
+            compare::<20>(13);
+        }
+    }
+
     /// Each packed operation is the scalar one per lane, NaN and infinities included (a
     /// `maxpd` with the operands swapped, or a negation by subtraction, would differ).
     #[test]
@@ -319,5 +390,37 @@ mod tests {
                 }
             }
         }
+    }
+}
+
+/// [`Lane::columns_times`] of [`f64`] in AVX2 + FMA for the fused build: four rows per
+/// register, the same multiply-adds in the same order as the generic loop (LLVM vectorised
+/// that loop for some sizes and not others).
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use std::arch::x86_64::*;
+
+    #[inline(always)]
+    pub(super) fn columns_times<const R: usize, const W: usize>(
+        columns: &[[f64; W]],
+        x: &[f64],
+    ) -> [f64; R] {
+        const { assert!(R % 4 == 0 && R <= W) };
+        let mut out = [0.0; R];
+        let n = columns.len().min(x.len());
+        // SAFETY: reached only with the crate-private `FUSED`, i.e. in code compiled for
+        // AVX2 + FMA that runs through a detected `cpu::Avx2Fma`; every load reads
+        // columns[c][4q..4q + 4] with 4q + 4 ≤ R ≤ W, every store out[4q..4q + 4].
+        unsafe {
+            for q in 0..R / 4 {
+                let mut acc = _mm256_setzero_pd();
+                for c in 0..n {
+                    let column = _mm256_loadu_pd(columns[c].as_ptr().add(4 * q));
+                    acc = _mm256_fmadd_pd(column, _mm256_set1_pd(x[c]), acc);
+                }
+                _mm256_storeu_pd(out.as_mut_ptr().add(4 * q), acc);
+            }
+        }
+        out
     }
 }

@@ -81,6 +81,36 @@ pub(crate) struct Upsampler {
     /// Input history, doubled so a contiguous window always exists.
     history: Vec<f64>,
     pos: usize,
+    /// At ratio 2 the filter is a half-band one (cutoff at a quarter of its rate): its
+    /// sinc vanishes at every even offset from the centre, so the phase on the host samples
+    /// is the centre tap times the sample `UP_TAPS_PER_PHASE/2` back (the other even taps are
+    /// rounding, below 1e-15 of it), and only the odd phase is a filter. `None` otherwise.
+    half_band: Option<HalfBand>,
+}
+
+/// The two phases of a half-band upsampler by 2.
+const _: () = assert!(UP_TAPS_PER_PHASE % DOT_LANES == 0);
+#[derive(Clone, Debug)]
+struct HalfBand {
+    /// The centre tap (the host-sample phase's gain).
+    centre: f64,
+    /// The odd phase's taps, newest history sample first.
+    odd: [f64; UP_TAPS_PER_PHASE],
+}
+
+impl HalfBand {
+    /// The half-band form of the interleaved ratio-2 `coeffs`, if the even taps but the
+    /// centre are below 1e-15 of it.
+    fn of(coeffs: &[f64]) -> Option<HalfBand> {
+        let centre = coeffs[2 * (UP_TAPS_PER_PHASE / 2)];
+        let even_vanish = (0..UP_WINDOW)
+            .filter(|&k| k != UP_TAPS_PER_PHASE / 2)
+            .all(|k| coeffs[2 * k].abs() <= 1e-15 * centre.abs());
+        even_vanish.then(|| HalfBand {
+            centre,
+            odd: std::array::from_fn(|k| coeffs[2 * k + 1]),
+        })
+    }
 }
 
 const UP_WINDOW: usize = UP_TAPS_PER_PHASE + 1;
@@ -130,8 +160,7 @@ fn up_kernel_any<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64]
 #[inline(always)]
 fn up_dispatch<const FUSED: bool>(ratio: usize, coeffs: &[f64], window: &[f64], out: &mut [f64]) {
     match ratio {
-        #[cfg(target_arch = "x86_64")]
-        2 if FUSED => avx2::up_kernel_2(coeffs, window, out),
+        // (Ratio 2 is a half-band filter, see `HalfBand`.)
         2 => up_kernel::<2, FUSED>(coeffs, window, out),
         #[cfg(target_arch = "x86_64")]
         4 if FUSED => avx2::up_kernel_4(coeffs, window, out),
@@ -150,6 +179,11 @@ impl Upsampler {
         coeffs.resize(ratio * UP_WINDOW, 0.0);
         Upsampler {
             ratio,
+            half_band: if ratio == 2 {
+                HalfBand::of(&coeffs)
+            } else {
+                None
+            },
             coeffs,
             history: vec![0.0; 2 * UP_WINDOW],
             pos: 0,
@@ -183,6 +217,11 @@ impl Upsampler {
         self.history[self.pos] = sample;
         self.history[self.pos + UP_WINDOW] = sample;
         let window = &self.history[self.pos..self.pos + UP_WINDOW];
+        if let Some(hb) = &self.half_band {
+            out[0] = hb.centre * window[UP_TAPS_PER_PHASE / 2];
+            out[1] = dot_dispatch::<FUSED>(&hb.odd, &window[..UP_TAPS_PER_PHASE]);
+            return;
+        }
         up_dispatch::<FUSED>(self.ratio, &self.coeffs, window, out);
     }
 }
@@ -239,40 +278,6 @@ fn dot_dispatch<const FUSED: bool>(taps: &[f64], window: &[f64]) -> f64 {
 mod avx2 {
     use super::{DOT_LANES, UP_WINDOW};
     use std::arch::x86_64::*;
-
-    /// [`super::up_kernel`]`::<2, true>`: lanes 0, 1 of one register hold the even sums of
-    /// phases 0, 1 and lanes 2, 3 the odd sums, so one multiply-add takes a pair of history
-    /// samples (their four coefficients are contiguous).
-    #[inline(always)]
-    pub(crate) fn up_kernel_2(coeffs: &[f64], window: &[f64], out: &mut [f64]) {
-        let (c, w, out) = (
-            &coeffs[..2 * UP_WINDOW],
-            &window[..UP_WINDOW],
-            &mut out[..2],
-        );
-        // SAFETY: as in `up_kernel_4`; the loads read c[4k..4k + 4] and w[2k..2k + 2] with
-        // 2k + 1 < UP_WINDOW, the tail c[2(W − 1)..2W] and w[W − 1], and the store out[..2].
-        unsafe {
-            let (cp, wp) = (c.as_ptr(), w.as_ptr());
-            let mut sums = _mm256_setzero_pd();
-            for k in 0..UP_WINDOW / 2 {
-                // [x0, x0, x1, x1], built from two duplicating loads (a cast of the pair
-                // and a lane permute compiled into a store/reload through the stack).
-                let x = _mm256_set_m128d(
-                    _mm_loaddup_pd(wp.add(2 * k + 1)),
-                    _mm_loaddup_pd(wp.add(2 * k)),
-                );
-                sums = _mm256_fmadd_pd(_mm256_loadu_pd(cp.add(4 * k)), x, sums);
-            }
-            let mut even = _mm256_castpd256_pd128(sums);
-            let odd = _mm256_extractf128_pd(sums, 1);
-            if UP_WINDOW % 2 == 1 {
-                let x = _mm_set1_pd(*wp.add(UP_WINDOW - 1));
-                even = _mm_fmadd_pd(_mm_loadu_pd(cp.add(2 * (UP_WINDOW - 1))), x, even);
-            }
-            _mm_storeu_pd(out.as_mut_ptr(), _mm_add_pd(even, odd));
-        }
-    }
 
     /// [`super::up_kernel`]`::<4, true>`.
     #[inline(always)]
@@ -529,6 +534,39 @@ mod tests {
         }
     }
 
+    /// At ratio 2 the upsampler runs as a half-band filter (the host-sample phase a scaled
+    /// delay, the odd phase one dot product); its outputs are the full polyphase kernel's to
+    /// rounding, portable and fused, on noise (a wrong centre, an odd tap off by one or a
+    /// phase swapped would differ by the signal itself).
+    #[test]
+    fn the_half_band_upsampler_is_the_polyphase_one() {
+        let mut up = Upsampler::new(2);
+        let hb = up.half_band.clone().expect("ratio 2 is half-band");
+        #[cfg(target_arch = "x86_64")]
+        let fused = is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma");
+        #[cfg(not(target_arch = "x86_64"))]
+        let fused = false;
+        let mut worst: f64 = 0.0;
+        for n in 0..300 {
+            let x = (((n * 7919) % 1000) as f64 - 499.5) * 1.37e-3;
+            let mut out = [0.0; 2];
+            up.push(x, &mut out);
+            let window = &up.history[up.pos..up.pos + UP_WINDOW];
+            let mut full = [0.0; 2];
+            up_kernel::<2, false>(&up.coeffs, window, &mut full);
+            let scale: f64 = up.coeffs.iter().map(|h| h.abs()).sum::<f64>() * 0.5;
+            for j in 0..2 {
+                worst = worst.max((out[j] - full[j]).abs() / scale);
+            }
+            if fused {
+                let odd = dot::<true>(&hb.odd, &window[..UP_TAPS_PER_PHASE]);
+                worst = worst.max((odd - full[1]).abs() / scale);
+            }
+        }
+        assert!(worst < 1e-14, "{worst:e}");
+        assert!(Upsampler::new(4).half_band.is_none());
+    }
+
     /// The AVX2 kernels are the generic fused ones written out: equal bit for bit (a wrong
     /// reduction order or an off-by-one coefficient offset would differ).
     #[cfg(target_arch = "x86_64")]
@@ -550,12 +588,6 @@ mod tests {
             up_kernel::<4, true>(&up.coeffs, &window, &mut a);
             avx2::up_kernel_4(&up.coeffs, &window, &mut b);
             assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
-            let up = Upsampler::new(2);
-            let (mut a, mut b) = ([0.0; 2], [0.0; 2]);
-            up_kernel::<2, true>(&up.coeffs, &window, &mut a);
-            avx2::up_kernel_2(&up.coeffs, &window, &mut b);
-            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
-            assert!(a[0] != 0.0 && a[1] != 0.0);
             for factor in [2, 4] {
                 let dec = Decimator::new(factor);
                 let window = noise(dec.len, factor);

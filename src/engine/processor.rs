@@ -17,6 +17,7 @@ use super::doppler::Radiation;
 use super::dynamics::{idx, Controls, LaneConsts, Plant, State, N_STATE};
 use super::integrator::rk4_lanes;
 use super::lanes::F64x2;
+use super::linear_step::LinearStep;
 use super::meters::{MeterState, Meters};
 use super::oversample::{
     Decimator, Upsampler, DECIMATED_CHANNELS, DOWN_TAPS_PER_PHASE, UP_TAPS_PER_PHASE,
@@ -271,6 +272,14 @@ pub struct Processor {
     controls: Controls,
     /// The state equations' constants under `controls`.
     consts: LaneConsts<f64>,
+    /// The RK4 step as one matrix while the controls stand still and leave the model linear
+    /// in its motion (every effect off but Doppler, which acts outside the equations):
+    /// the same step to rounding at a fifth of the cost ([`LinearStep`]).
+    linear: Option<LinearStep>,
+    /// The controls `linear` was probed under (`None`: not probed since they last moved).
+    probed: Option<Controls>,
+    /// Whether `linear` may be used (tests compare it with the integrator).
+    linear_allowed: bool,
     /// Host samples for which the strengths and the shift still move (a ramp is under way, or
     /// a target was set since the controls were last cooked); 0 = controls are still.
     moving_samples: u32,
@@ -394,6 +403,9 @@ impl Processor {
             shift: Smoother::new(0.0, ramp),
             consts: LaneConsts::cook(&plant, &controls),
             controls,
+            linear: None,
+            probed: None,
+            linear_allowed: true,
             moving_samples: 0,
             ramp_samples: ramp,
             bl_range_m,
@@ -567,6 +579,13 @@ impl Processor {
         let shift = self.shift.value();
         let bl = (self.bl_range_m.0 - shift, self.bl_range_m.1 - shift);
         self.range_m = intersect(bl, self.other_range_m);
+        if self.moving_samples > 0 || !self.linear_allowed {
+            (self.linear, self.probed) = (None, None);
+        } else if self.probed != Some(self.controls) {
+            // The controls came to rest: about 30 integrator steps, once.
+            self.linear = LinearStep::probe(&self.plant, &self.controls, &self.consts, self.step_s);
+            self.probed = Some(self.controls);
+        }
     }
 
     /// Processes one block: `input[n] × drive gain` volts in, `out[n]` out (the shorter length
@@ -577,58 +596,97 @@ impl Processor {
             self.meter_state.publish(&self.meters.0);
             return;
         }
+        // The controls stand still for the whole block (only a setter, between blocks, moves
+        // them), so the matrix, when there is one, serves every step of it.
+        let linear = self.linear.is_some() && self.moving_samples == 0;
         #[cfg(target_arch = "x86_64")]
         if let Some(cpu) = self.fused {
             // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
-            unsafe { self.process_avx2_fma(cpu, input, out) };
+            unsafe {
+                if linear {
+                    self.process_avx2_fma::<true>(cpu, input, out);
+                } else {
+                    self.process_avx2_fma::<false>(cpu, input, out);
+                }
+            }
             self.meter_state.publish(&self.meters.0);
             return;
         }
-        self.process_samples::<false>(input, out);
+        if linear {
+            self.process_samples::<false, true>(input, out);
+        } else {
+            self.process_samples::<false, false>(input, out);
+        }
         self.meter_state.publish(&self.meters.0);
     }
 
     /// [`Processor::process_samples`] compiled for AVX2 and FMA: the same operations in the
     /// same order with every multiply-add fused (one rounding instead of two), so the output
     /// equals the portable build's to rounding; the filters, the state updates and the curve
-    /// look-ups run several lanes per instruction.
+    /// look-ups run several lanes per instruction. One function for each `LINEAR` (the
+    /// matrix of [`LinearStep`] or the integrator): with the matrix as a branch inside the
+    /// integrator's loop the full model cost 5–6 % more (its state no longer stayed in
+    /// registers).
     ///
     /// # Safety
     /// The CPU must support AVX2 and FMA, which the [`Avx2Fma`] value proves.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    unsafe fn process_avx2_fma(&mut self, _cpu: Avx2Fma, input: &[f32], out: &mut [Frame]) {
-        self.process_samples::<true>(input, out);
+    unsafe fn process_avx2_fma<const LINEAR: bool>(
+        &mut self,
+        _cpu: Avx2Fma,
+        input: &[f32],
+        out: &mut [Frame],
+    ) {
+        self.process_samples::<true, LINEAR>(input, out);
     }
 
     /// The per-sample loop; inlined, with everything it calls, into both variants. The state
     /// lives in a local for the whole block (as the pair's does), not in `self`: no copy in
     /// and out of the processor at every step.
     #[inline(always)]
-    fn process_samples<const FUSED: bool>(&mut self, input: &[f32], out: &mut [Frame]) {
+    fn process_samples<const FUSED: bool, const LINEAR: bool>(
+        &mut self,
+        input: &[f32],
+        out: &mut [Frame],
+    ) {
         let mut z = self.z;
         for (x, frame) in input.iter().zip(out.iter_mut()) {
-            *frame = self.tick::<FUSED>(&mut z, *x as f64);
+            *frame = self.tick::<FUSED, LINEAR>(&mut z, *x as f64);
         }
         self.z = z;
     }
 
     #[inline(always)]
-    fn tick<const FUSED: bool>(&mut self, z: &mut State, input: f64) -> Frame {
+    fn tick<const FUSED: bool, const LINEAR: bool>(&mut self, z: &mut State, input: f64) -> Frame {
         self.tick_begin::<FUSED>(input);
         let mut emitted = [0.0; DECIMATED_CHANNELS];
+        self.steps::<FUSED, LINEAR>(z, &mut emitted);
+        self.tick_end(emitted)
+    }
+
+    /// The internal steps of one host sample: by the matrix when `LINEAR` (and it exists),
+    /// else by the integrator.
+    #[inline(always)]
+    fn steps<const FUSED: bool, const LINEAR: bool>(
+        &mut self,
+        z: &mut State,
+        emitted: &mut [f64; DECIMATED_CHANNELS],
+    ) {
         for k in 0..self.factor {
             let (u0, uh, u1) = self.step_voltages(k);
             let (p, c, kc, h) = (&self.plant, &self.controls, &self.consts, self.step_s);
-            let (next, q_dot) = rk4_lanes::<f64, FUSED>(p, c, kc, z, u0, uh, u1, h);
+            let (next, q_dot) = match &self.linear {
+                Some(map) if LINEAR => map.advance::<f64, FUSED>(p, kc, z, [u0, uh, u1]),
+                _ => rk4_lanes::<f64, FUSED>(p, c, kc, z, u0, uh, u1, h),
+            };
             let start = StepStart::of(z);
-            *z = if self.step_end::<FUSED>(start, is_sane(&next), q_dot, &mut emitted) {
+            *z = if self.step_end::<FUSED>(start, is_sane(&next), q_dot, emitted) {
                 next
             } else {
                 [0.0; N_STATE]
             };
         }
-        self.tick_end(emitted)
     }
 
     /// The start of a host sample: the smoothers advance, and the drive voltage `u` (V) is
@@ -767,6 +825,7 @@ impl Processor {
             && self.strength == other.strength
             && self.shift == other.shift
             && self.moving_samples == other.moving_samples
+            && self.linear.is_some() == other.linear.is_some()
     }
 }
 
@@ -797,26 +856,41 @@ pub fn process_pair(
         &mut out_a[..n],
         &mut out_b[..n],
     );
+    // As in `Processor::process`: the matrix serves the whole block or none of it.
+    let linear = a.linear.is_some() && a.moving_samples == 0;
     #[cfg(target_arch = "x86_64")]
     if let Some(cpu) = a.fused {
         // SAFETY: `cpu` exists, so AVX2 and FMA were detected on this CPU.
-        unsafe { process_pair_avx2_fma(cpu, a, b, input_a, input_b, out_a, out_b) };
+        unsafe {
+            if linear {
+                process_pair_avx2_fma::<true>(cpu, a, b, input_a, input_b, out_a, out_b);
+            } else {
+                process_pair_avx2_fma::<false>(cpu, a, b, input_a, input_b, out_a, out_b);
+            }
+        }
+    } else if linear {
+        process_pair_samples::<false, true>(a, b, input_a, input_b, out_a, out_b);
     } else {
-        process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
+        process_pair_samples::<false, false>(a, b, input_a, input_b, out_a, out_b);
     }
     #[cfg(not(target_arch = "x86_64"))]
-    process_pair_samples::<false>(a, b, input_a, input_b, out_a, out_b);
+    if linear {
+        process_pair_samples::<false, true>(a, b, input_a, input_b, out_a, out_b);
+    } else {
+        process_pair_samples::<false, false>(a, b, input_a, input_b, out_a, out_b);
+    }
     a.meter_state.publish(&a.meters.0);
     b.meter_state.publish(&b.meters.0);
 }
 
-/// [`process_pair_samples`] compiled for AVX2 and FMA (see `Processor::process_avx2_fma`).
+/// [`process_pair_samples`] compiled for AVX2 and FMA (see `Processor::process_avx2_fma`),
+/// one function for each `LINEAR`.
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA, which the [`Avx2Fma`] value proves.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn process_pair_avx2_fma(
+unsafe fn process_pair_avx2_fma<const LINEAR: bool>(
     _cpu: Avx2Fma,
     a: &mut Processor,
     b: &mut Processor,
@@ -825,7 +899,7 @@ unsafe fn process_pair_avx2_fma(
     out_a: &mut [Frame],
     out_b: &mut [Frame],
 ) {
-    process_pair_samples::<true>(a, b, input_a, input_b, out_a, out_b);
+    process_pair_samples::<true, LINEAR>(a, b, input_a, input_b, out_a, out_b);
 }
 
 /// The per-sample loop of a pair ([`Processor::can_pair`] holds, and all four slices have
@@ -833,7 +907,7 @@ unsafe fn process_pair_avx2_fma(
 /// one RK4 step on both states per internal step. The controls stay equal because both
 /// smoothers start equal and advance alike.
 #[inline(always)]
-fn process_pair_samples<const FUSED: bool>(
+fn process_pair_samples<const FUSED: bool, const LINEAR: bool>(
     a: &mut Processor,
     b: &mut Processor,
     input_a: &[f32],
@@ -857,16 +931,19 @@ fn process_pair_samples<const FUSED: bool>(
         for k in 0..a.factor {
             let (ua0, uah, ua1) = a.step_voltages(k);
             let (ub0, ubh, ub1) = b.step_voltages(k);
-            let (next, q_dot) = rk4_lanes::<F64x2, FUSED>(
-                &a.plant,
-                &a.controls,
-                &kc,
-                &z,
+            let u = [
                 F64x2::new(ua0, ub0),
                 F64x2::new(uah, ubh),
                 F64x2::new(ua1, ub1),
-                a.step_s,
-            );
+            ];
+            // Equal controls (`can_pair`): `b`'s map is `a`'s.
+            let (next, q_dot) = match &a.linear {
+                Some(map) if LINEAR => map.advance::<F64x2, FUSED>(&a.plant, &kc, &z, u),
+                _ => {
+                    let (p, c) = (&a.plant, &a.controls);
+                    rk4_lanes::<F64x2, FUSED>(p, c, &kc, &z, u[0], u[1], u[2], a.step_s)
+                }
+            };
             let sane = sane_lanes(&next);
             let keep_a = a.step_end::<FUSED>(
                 StepStart::lane(&z, 0),
@@ -969,6 +1046,27 @@ mod tests {
     use super::*;
     use crate::model::{Enclosure, Strengths};
 
+    /// Per channel (current, displacement, velocity, pressure, temperature rise): the largest
+    /// difference between `a` and `b`, and the peak of `b`.
+    fn channel_differences(a: &[Frame], b: &[Frame]) -> [(f64, f64); 5] {
+        let channels: [fn(&Frame) -> f64; 5] = [
+            |f| f.current,
+            |f| f.displacement,
+            |f| f.velocity,
+            |f| f.pressure,
+            |f| f.temperature_rise,
+        ];
+        channels.map(|get| {
+            let peak = b.iter().map(|f| get(f).abs()).fold(0.0, f64::max);
+            let worst = a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| (get(x) - get(y)).abs())
+                .fold(0.0, f64::max);
+            (worst, peak)
+        })
+    }
+
     /// With the coil at rest position Bl(x) comes from the shared curve table, with any shift
     /// from its own table at x + shift: a shift of a nanometre must change nothing but the
     /// rounding (a wrong column or a stale flag would change everything).
@@ -1034,20 +1132,7 @@ mod tests {
         // Per channel: the largest difference relative to the channel's peak, and whether any
         // bit differs (it must: else the fused build did not run).
         let compare = |a: &[Frame], b: &[Frame], case: &str| {
-            let channels: [fn(&Frame) -> f64; 5] = [
-                |f| f.current,
-                |f| f.displacement,
-                |f| f.velocity,
-                |f| f.pressure,
-                |f| f.temperature_rise,
-            ];
-            for (k, get) in channels.iter().enumerate() {
-                let peak = b.iter().map(|f| get(f).abs()).fold(0.0, f64::max);
-                let worst = a
-                    .iter()
-                    .zip(b)
-                    .map(|(x, y)| (get(x) - get(y)).abs())
-                    .fold(0.0, f64::max);
+            for (k, (worst, peak)) in channel_differences(a, b).into_iter().enumerate() {
                 assert!(
                     peak > 0.0 && worst <= 1e-9 * peak,
                     "{case} channel {k}: {worst:e} of {peak:e}"
@@ -1111,6 +1196,98 @@ mod tests {
         }
         assert!(pa == sa && pb == sb);
         assert!(pa != pb);
+    }
+
+    /// With every effect off but Doppler (which acts outside the state equations) the
+    /// processor steps the matrix of [`LinearStep`]; every channel, the coil temperature
+    /// included, is the integrator's to 1e-10 of its peak, through a drive ramp and at 1× and
+    /// 2×, for a baffle, Driver B's creep and a vented box; an effect switched on leaves the
+    /// matrix at once, and back off returns to it after the ramp. A pair steps its lanes
+    /// with the map bit for bit as each processor alone. A wrong stage current (the heat), a
+    /// missing q̇ term (the pressure) or a dropped variable would show orders above it.
+    #[test]
+    fn the_linear_map_is_the_integrator() {
+        let preset = |name: &str| {
+            let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join(format!("presets/{name}.toml"));
+            Speaker::from_preset_file(&path).unwrap()
+        };
+        let mut vented = preset("driver-a");
+        let chamber = crate::model::Chamber {
+            volume_m3: 0.05,
+            leak_r_al: Some(2.0e5),
+            absorption_r_ab: 3.0e3,
+        };
+        let port = crate::model::Port::tuned(&chamber, 35.0, 8.0);
+        vented.enclosure = Enclosure::Vented(chamber, port);
+        let mut off = Strengths::none();
+        off.set(Effect::Doppler, 1.0);
+        let n = 9_600;
+        let input: Vec<f32> = (0..n)
+            .map(|k| {
+                let t = k as f64 / 48_000.0;
+                let w = 2.0 * std::f64::consts::PI;
+                (0.7 * (w * 40.0 * t).sin() + 0.3 * (w * 3_100.0 * t).sin()) as f32
+            })
+            .collect();
+        for (name, speaker) in [
+            ("driver-a", preset("driver-a")),
+            ("driver-b", preset("driver-b")),
+            ("vented", vented),
+        ] {
+            for factor in [1, 2] {
+                let make = |allowed: bool| {
+                    let mut config = ProcessorConfig::new(48_000.0);
+                    config.oversampling = Oversampling::Factor(factor);
+                    let mut p = Processor::new(&speaker, &config).unwrap();
+                    p.linear_allowed = allowed;
+                    p.set_strengths(off);
+                    p.set_drive_gain(14.0);
+                    p.snap_controls();
+                    assert_eq!(p.linear.is_some(), allowed, "{name}");
+                    p
+                };
+                let render = |allowed: bool| {
+                    let mut p = make(allowed);
+                    let mut out = vec![Frame::default(); n];
+                    p.process(&input[..3_000], &mut out[..3_000]);
+                    p.set_drive_gain(20.0);
+                    p.process(&input[3_000..], &mut out[3_000..]);
+                    assert_eq!(p.linear.is_some(), allowed, "{name}: after the ramp");
+                    out
+                };
+                let (mapped, exact) = (render(true), render(false));
+                let differences = channel_differences(&mapped, &exact);
+                for (k, (worst, peak)) in differences.into_iter().enumerate() {
+                    assert!(
+                        peak > 0.0 && worst <= 1e-10 * peak,
+                        "{name} {factor}x channel {k}: {worst:e} of {peak:e}"
+                    );
+                }
+                // An effect on leaves the map during its ramp and after; off again, back.
+                let mut p = make(true);
+                let mut out = vec![Frame::default(); 2_000];
+                p.set_strength(Effect::Kms, 1.0);
+                p.process(&input[..1_000], &mut out[..1_000]);
+                assert!(p.linear.is_none(), "{name}: Kms on");
+                p.set_strength(Effect::Kms, 0.0);
+                p.process(&input[..2_000], &mut out);
+                assert!(p.linear.is_some(), "{name}: Kms off again");
+                // A pair with the map: each lane as its processor alone.
+                let (mut a, mut b, mut a1, mut b1) =
+                    (make(true), make(true), make(true), make(true));
+                b.set_drive_gain(3.0);
+                b1.set_drive_gain(3.0);
+                assert!(a.can_pair(&b));
+                let mut o = [(); 4].map(|_| vec![Frame::default(); 2_000]);
+                let [pa, pb, sa, sb] = &mut o;
+                let other: Vec<f32> = input[..2_000].iter().rev().copied().collect();
+                process_pair(&mut a, &mut b, &input[..2_000], &other, pa, pb);
+                a1.process(&input[..2_000], sa);
+                b1.process(&other, sb);
+                assert!(pa == sa && pb == sb, "{name}: pair");
+            }
+        }
     }
 
     /// Without the pressure output the Doppler line stands still (a fit to current and
