@@ -42,8 +42,8 @@
 use super::cpu::Avx2Fma;
 use super::doppler::DOPPLER_GUARD_M;
 use super::dynamics::{
-    accel_per_current, current_rate_per_volt, derivative_lanes, idx, Controls, LaneConsts, Plant,
-    State, N_STATE,
+    accel_per_current, current_rate_per_volt, curves_at, derivative_lanes, derivative_with_curves,
+    idx, Controls, Curves, LaneConsts, Plant, State, N_STATE,
 };
 use super::integrator::rk4_lanes_from;
 use super::linear_step::LinearStep;
@@ -491,7 +491,8 @@ impl Compensator {
         self.shadow = [0.0; N_STATE];
         self.shadow_rate = self.rates::<false>(&self.shadow, 0.0).0;
         let shadow = self.shadow;
-        let rest = self.instant_at::<false>(&shadow, 0.0).0;
+        let curves = self.curves::<false>(shadow[idx::X]);
+        let rest = self.instant_at::<false>(&shadow, 0.0, &curves).0;
         self.last = [rest; 2];
         self.pending = rest;
         self.pending_before_a = 0.0;
@@ -574,15 +575,28 @@ impl Compensator {
         derivative_lanes::<f64, FUSED>(&self.plant, &self.full, &self.kc_full, z, u_v)
     }
 
-    /// The electrical equation's terms at `z` (current set), and the state's rates at 0 V.
+    /// The speaker's curves at the displacement `x_m` (m): read once per instant of the
+    /// inverse, for every evaluation there.
     #[inline(always)]
-    fn instant_at<const FUSED: bool>(&self, z: &State, current_a: f64) -> (Instant, State) {
-        let rates = self.rates::<FUSED>(z, 0.0).0;
+    fn curves<const FUSED: bool>(&self, x_m: f64) -> Curves<f64> {
+        curves_at::<f64, FUSED>(&self.plant, &self.full, x_m)
+    }
+
+    /// The electrical equation's terms at `z` (current set; `curves` at its displacement),
+    /// and the state's rates at 0 V.
+    #[inline(always)]
+    fn instant_at<const FUSED: bool>(
+        &self,
+        z: &State,
+        current_a: f64,
+        curves: &Curves<f64>,
+    ) -> (Instant, State) {
         let (p, c, kc) = (&self.plant, &self.full, &self.kc_full);
+        let rates = derivative_with_curves::<f64, FUSED>(p, c, kc, z, 0.0, curves).0;
         let instant = Instant {
             current_a,
             di_at_0v: rates[idx::I],
-            di_per_volt: current_rate_per_volt::<f64, FUSED>(p, c, kc, z),
+            di_per_volt: current_rate_per_volt::<f64, FUSED>(p, c, kc, z, curves),
         };
         (instant, rates)
     }
@@ -780,11 +794,13 @@ impl Compensator {
         }
         z[idx::X] = x_d;
         z[idx::V] = v_d;
+        // Every evaluation of this instant is at x_d: one table look-up for all (four before).
+        let curves = self.curves::<FUSED>(x_d);
         let guess = 2.0 * self.last[1].current_a - self.last[0].current_a;
-        let (current, reached) = self.solve_current::<FUSED>(&mut z, a_d, guess);
+        let (current, reached) = self.solve_current::<FUSED>(&mut z, a_d, guess, &curves);
         self.unreached |= !reached;
         z[idx::I] = current;
-        let (instant, rate) = self.instant_at::<FUSED>(&z, current);
+        let (instant, rate) = self.instant_at::<FUSED>(&z, current, &curves);
         let (old, old_rate) = (&self.shadow[idx::I2..], &self.shadow_rate[idx::I2..]);
         for (n, zn) in z[idx::I2..active].iter_mut().enumerate() {
             *zn = old[n] + 0.5 * h * (old_rate[n] + rate[idx::I2 + n]);
@@ -801,7 +817,13 @@ impl Compensator {
     /// once by Newton when Le(i) acts. Where the force asked for lies beyond the quadratic's
     /// vertex (flux modulation caps the force a coil far out can give), the vertex is taken.
     #[inline(always)]
-    fn solve_current<const FUSED: bool>(&self, z: &mut State, a_d: f64, guess: f64) -> (f64, bool) {
+    fn solve_current<const FUSED: bool>(
+        &self,
+        z: &mut State,
+        a_d: f64,
+        guess: f64,
+        curves: &Curves<f64>,
+    ) -> (f64, bool) {
         // (A method, not a closure: it must inline into the fused build.)
         let accel = Self::accel::<FUSED>;
         let s = if guess.is_finite() {
@@ -810,15 +832,15 @@ impl Compensator {
             1.0
         };
         let law = self.current_law_acts();
-        let a_0 = accel(self, z, 0.0);
+        let a_0 = accel(self, z, 0.0, curves);
         let (b, c) = if law {
             // Le(i) makes dv/dt more than quadratic: the quadratic through −s, 0, s.
-            let (a_minus, a_plus) = (accel(self, z, -s), accel(self, z, s));
+            let (a_minus, a_plus) = (accel(self, z, -s, curves), accel(self, z, s, curves));
             let b = (a_plus - a_minus) / (2.0 * s);
             (b, (a_plus + a_minus - 2.0 * a_0) / (2.0 * s * s))
         } else {
             // An exact quadratic: its coefficients from the motor force's own terms.
-            accel_per_current::<f64, FUSED>(&self.plant, &self.full, &self.kc_full, z)
+            accel_per_current::<f64, FUSED>(&self.plant, &self.full, &self.kc_full, z, curves)
         };
         if !(b.is_finite() && c.is_finite() && b > 0.0) {
             return (0.0, true);
@@ -833,18 +855,20 @@ impl Compensator {
         if reached && law {
             let slope = b + 2.0 * c * i;
             if slope > 0.0 {
-                i += (a_d - accel(self, z, i)) / slope;
+                i += (a_d - accel(self, z, i, curves)) / slope;
             }
         }
         let capped = i.clamp(-CURRENT_CAP_A, CURRENT_CAP_A);
         (capped, reached && capped == i)
     }
 
-    /// The speaker's dv/dt (m/s²) at `z` with the current set to `i` (A), at 0 V.
+    /// The speaker's dv/dt (m/s²) at `z` with the current set to `i` (A), at 0 V (`curves` at
+    /// `z`'s displacement).
     #[inline(always)]
-    fn accel<const FUSED: bool>(&self, z: &mut State, i: f64) -> f64 {
+    fn accel<const FUSED: bool>(&self, z: &mut State, i: f64, curves: &Curves<f64>) -> f64 {
         z[idx::I] = i;
-        self.rates::<FUSED>(z, 0.0).0[idx::V]
+        let (p, c, kc) = (&self.plant, &self.full, &self.kc_full);
+        derivative_with_curves::<f64, FUSED>(p, c, kc, z, 0.0, curves).0[idx::V]
     }
 
     /// Whether the current law Le(i) is part of the speaker's model as played.
@@ -989,11 +1013,13 @@ mod tests {
                 z[idx::X] = x_mm * 1e-3;
                 z[idx::V] = 0.2;
                 z[idx::I2] = 0.5;
-                let (b, q) = accel_per_current::<f64, false>(&c.plant, &c.full, &c.kc_full, &z);
-                let a0 = c.accel::<false>(&mut z, 0.0);
+                let curves = c.curves::<false>(z[idx::X]);
+                let (b, q) =
+                    accel_per_current::<f64, false>(&c.plant, &c.full, &c.kc_full, &z, &curves);
+                let a0 = c.accel::<false>(&mut z, 0.0, &curves);
                 for i in [-6.0, 1.5, 8.0] {
                     let predicted = a0 + b * i + q * i * i;
-                    let engine = c.accel::<false>(&mut z, i);
+                    let engine = c.accel::<false>(&mut z, i, &curves);
                     let scale = (b * i).abs() + (q * i * i).abs();
                     assert!(
                         (predicted - engine).abs() <= 1e-9 * scale,

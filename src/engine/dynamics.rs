@@ -415,26 +415,37 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     z: &[L; N_STATE],
     u: L,
 ) -> ([L; N_STATE], L) {
+    let curves = curves_at::<L, FUSED>(plant, c, z[idx::X]);
+    derivative_with_curves::<L, FUSED>(plant, c, kc, z, u, &curves)
+}
+
+/// [`derivative_lanes`] with the curves at `z`'s displacement already read
+/// ([`curves_at`]): for several evaluations at one position (the compensator's inverse).
+#[inline(always)]
+pub(crate) fn derivative_with_curves<L: Lane, const FUSED: bool>(
+    plant: &Plant,
+    c: &Controls,
+    kc: &LaneConsts<L>,
+    z: &[L; N_STATE],
+    u: L,
+    curves: &Curves<L>,
+) -> ([L; N_STATE], L) {
     use idx::*;
     let k = L::splat;
     let fma = |a: L, b: L, c: L| L::mul_add::<FUSED>(a, b, c);
     let (x, v, i, i2) = (z[X], z[V], z[I], z[I2]);
     let mut dz = [k(0.0); N_STATE];
 
-    // Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) at x in one table look-up.
-    let (cv, cd) = if c.curves_on {
-        L::curves::<CURVE_COLUMNS, FUSED>(&plant.lut, x)
-    } else {
-        (plant.rest_curves.map(k), [k(0.0); CURVE_COLUMNS])
-    };
-    let bl = force_factor::<L, FUSED>(plant, c, kc, x, &cv);
+    // Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) at x, one table look-up.
+    let (cv, cd) = (&curves.0, &curves.1);
+    let bl = force_factor::<L, FUSED>(plant, c, kc, x, cv);
     let (kms, _) = blend::<L, FUSED>(cv[col::KMS], cd[col::KMS], kc.kms);
     let (le, dle) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], kc.le);
     let bf = kc.s_bf * cv[col::BF];
     let re = kc.re_ohm * fma(kc.heating_per_k, z[TV], kc.one);
 
     // Electrical branch (series Re, Le(x)·g(i); L2(x) ∥ R2(x)).
-    let branch = parallel_branch::<L, FUSED>(plant, kc, &cv, &cd, v, i, i2);
+    let branch = parallel_branch::<L, FUSED>(plant, kc, cv, cd, v, i, i2);
     dz[I2] = branch.di2_dt;
     let law = current_law::<L>(plant, c, kc, i);
     // u − Re·i − R2·(i − i2) − Bl·v − Le'·g·v·i, as two independent halves.
@@ -460,14 +471,18 @@ pub(crate) fn derivative_lanes<L: Lane, const FUSED: bool>(
     (dz, q_dot)
 }
 
+/// The values and the slopes of the tabulated curves at one displacement, in the columns of
+/// [`col`].
+pub(crate) type Curves<L> = ([L; CURVE_COLUMNS], [L; CURVE_COLUMNS]);
+
 /// Kms, Le, L2, R2, bf (and Bl when the coil is not shifted) and their slopes at `x` in one
 /// table look-up; the rest values and zero slopes when no curve effect is on.
 #[inline(always)]
-fn curves_at<L: Lane, const FUSED: bool>(
+pub(crate) fn curves_at<L: Lane, const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
     x: L,
-) -> ([L; CURVE_COLUMNS], [L; CURVE_COLUMNS]) {
+) -> Curves<L> {
     if c.curves_on {
         L::curves::<CURVE_COLUMNS, FUSED>(&plant.lut, x)
     } else {
@@ -480,15 +495,17 @@ fn curves_at<L: Lane, const FUSED: bool>(
 
 /// How di/dt (A/s) of [`derivative_lanes`] rises per volt of drive (A/(s·V)) at the state `z`:
 /// the electrical equation is affine in the voltage, with the slope 1/(Le(x)·g_inc(i)) (the
-/// incremental inductance). The compensator's inverse of the electrical equation uses it.
+/// incremental inductance). `curves`: [`curves_at`] `z`'s displacement. The compensator's
+/// inverse of the electrical equation uses it.
 #[inline(always)]
 pub(crate) fn current_rate_per_volt<L: Lane, const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
     kc: &LaneConsts<L>,
     z: &[L; N_STATE],
+    curves: &Curves<L>,
 ) -> L {
-    let (cv, cd) = curves_at::<L, FUSED>(plant, c, z[idx::X]);
+    let (cv, cd) = curves;
     let (le, _) = blend::<L, FUSED>(cv[col::LE], cd[col::LE], kc.le);
     let law = current_law::<L>(plant, c, kc, z[idx::I]);
     kc.one / (le * law.g_inc)
@@ -498,18 +515,19 @@ pub(crate) fn current_rate_per_volt<L: Lane, const FUSED: bool>(
 /// without the current law Le(i) (`g = 1`) the motor force `(Bl + bf·i)·i + s·½·i²·Le'(x)`
 /// (plus terms free of i) makes it the quadratic `a(0) + b·i + c·i²`. Returns
 /// `(b, c)` in (m/s²)/A and (m/s²)/A²: `b = Bl(x)/Mms`, `c = (bf(x) + s·½·Le'(x))/Mms`, the
-/// same terms as [`motor_force`]. Meaningless while Le(i) acts (the caller checks). The
-/// compensator solves the current from it.
+/// same terms as [`motor_force`]. Meaningless while Le(i) acts (the caller checks).
+/// `curves`: [`curves_at`] `z`'s displacement. The compensator solves the current from it.
 #[inline(always)]
 pub(crate) fn accel_per_current<L: Lane, const FUSED: bool>(
     plant: &Plant,
     c: &Controls,
     kc: &LaneConsts<L>,
     z: &[L; N_STATE],
+    curves: &Curves<L>,
 ) -> (L, L) {
     let x = z[idx::X];
-    let (cv, cd) = curves_at::<L, FUSED>(plant, c, x);
-    let bl = force_factor::<L, FUSED>(plant, c, kc, x, &cv);
+    let (cv, cd) = curves;
+    let bl = force_factor::<L, FUSED>(plant, c, kc, x, cv);
     let bf = kc.s_bf * cv[col::BF];
     let quadratic = L::mul_add::<FUSED>(kc.s_reluctance * kc.half, cd[col::LE], bf);
     (bl * kc.inv_mms, quadratic * kc.inv_mms)
